@@ -8,7 +8,10 @@ when the shipped classifier weights grasping.classifier.DEFAULT_WEIGHTS exist, e
 - `gpd+completion`: the 3DSGrasp network's merged cloud (completion/checkpoints/small/model.pt);
 - `gpd+oracle`: a perfect completion, the object's true surface in its settled pose (6144 points,
   the network's PM) merged with the observed points (2048, its PP): the upper bound of completion;
-- `gpd+mirror`: the geometric baseline (completion.mirror.MirrorCompleter).
+- `gpd+mirror`: the geometric baseline (completion.mirror.MirrorCompleter);
+- `gpd+completion+carve`: the network's completion with the predicted points that the depth image
+  shows to be empty space, or that lie below the table, removed (completion.visibility; not in
+  the paper).
 
 Plug-ins. A method spec is `NAME` (built-in or entry point) or `NAME=module:factory`; `factory()`
 returns a `Method` or a `(completer, detector)` pair (completer None = no completion). Packages can
@@ -38,6 +41,7 @@ import numpy as np
 
 from benchmark.scene import SceneConfig
 from completion.api import Completer, CompletionResult, sample_input
+from completion.visibility import CarvedCompleter, CarveSettings, DepthView
 from grasping.detector import Detector, DetectorConfig, GPDDetector
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -65,11 +69,13 @@ class CompletionContext:
     rng: the trial's completion stream (benchmark.seeding.Stage.COMPLETION).
     ground_truth: n -> (n, 3) points on the object's true surface in its settled pose (world, m);
         for oracles only: a real robot has no such thing.
+    view: the depth image the partial cloud came from, with its camera (for visibility checks).
     """
 
     camera_pos_world: np.ndarray
     rng: np.random.Generator
     ground_truth: Callable[[int], np.ndarray]
+    view: DepthView
 
 
 CompleterFactory = Callable[[CompletionContext], Completer]
@@ -145,6 +151,12 @@ def network_completer(context: CompletionContext) -> Completer:
     return NetworkCompleter(_network_model(), seed=int(context.rng.integers(2**31)))
 
 
+def carved_network_completer(context: CompletionContext) -> Completer:
+    """The network followed by free-space carving against the trial's depth image and the table."""
+    settings = CarveSettings(plane_z=SceneConfig().table_top_z)
+    return CarvedCompleter(network_completer(context), context.view, settings)
+
+
 def mirror_completer(context: CompletionContext) -> Completer:
     from completion.mirror import MirrorCompleter
 
@@ -181,6 +193,13 @@ def _builtin() -> dict[str, Method]:
         ),
         "gpd+mirror": Method(
             "gpd+mirror", default_detector, mirror_completer, "GPD on the mirror completion"
+        ),
+        "gpd+completion+carve": Method(
+            "gpd+completion+carve",
+            default_detector,
+            carved_network_completer,
+            "GPD on the network's completion, carved by the depth image's free space",
+            {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),
     }
 

@@ -25,6 +25,7 @@ from benchmark.execution import ExecutionResult, GraspExecutor, object_surface_p
 from benchmark.io import write_depth_png, write_json, write_ply
 from benchmark.methods import CompletionContext, Method
 from benchmark.seeding import Stage, trial_rng
+from completion.visibility import DepthView
 from grasping.detector import Detector, GPDDetector, detect
 from grasping.grasp import Grasp
 
@@ -265,7 +266,10 @@ class TrialRunner:
             # Its own stream (a child of the completion one): drawing it never shifts the other.
             return object_surface_points(scene, n, trial_rng(*key).spawn(1)[0])[0]
 
-        return CompletionContext(camera, trial_rng(*key), ground_truth)
+        obs = prepared.snapshot.observation
+        K = obs.intrinsics
+        view = DepthView(obs.depth_m, K.fx, K.fy, K.cx, K.cy, obs.T_world_cam)
+        return CompletionContext(camera, trial_rng(*key), ground_truth, view)
 
     def _row(
         self, pose_index: int, seed: int, method: str, reason: str = "", message: str = ""

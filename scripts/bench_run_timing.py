@@ -1,90 +1,98 @@
-"""Wall time of `bench run` with N workers on a subset, the per-stage breakdown, and an
-extrapolation to the full default table (10 objects x 10 poses x 2 methods = 200 trials).
+"""Wall time of the default benchmark table with N workers, and where the time goes.
 
-Usage: python scripts/bench_run_timing.py [--objects pringles,mustard,jello] [--trials 3]
-           [--methods gpd,gpd+completion] [--workers 2] [--out DIR]
-Default methods: gpd,gpd+completion when the completion checkpoint exists, else gpd,gpd+mirror
-(said in the output: the mirror's cost then stands in for the network's).
+Usage: python scripts/bench_run_timing.py --out DIR [--objects all] [--trials 10]
+           [--methods gpd,gpd+completion] [--workers 2] [--report results/benchmark/timing.md]
 
-Extrapolation (labelled as such in the output): trial work = settle + perception once per pose
-plus completion + detection + execution per trial (means over the subset); the rest of the
-measured wall time x workers is per-object overhead (worker start, imports, World compile),
-scaled by the number of objects. full = (work per pose x 100 + work per trial x 200 + overhead
-per object x 10) / workers. Object costs differ (hull counts, sizes), so the subset's mix matters.
-Target: <= 10 minutes for the full table on 2 cores.
+Runs `bench run` (the library call behind it) into a FRESH folder DIR, so the measured wall time
+is a whole run: worker start, imports, World compiles and every trial. The defaults are the full
+default table, 10 objects x 10 poses x 2 methods = 200 trials (target <= 10 minutes on 2 cores).
+Per-stage times are the trials' own wall clocks (t_* columns of trials.csv): medians per trial
+and the sum over the run; settle + perception run once per pose and are shared by its methods.
+The load average before and after is printed with the numbers: the machine may be shared.
 """
 
 from __future__ import annotations
 
 import argparse
-import tempfile
+import os
+import sys
 import time
 from pathlib import Path
 
-from benchmark.methods import COMPLETION_CHECKPOINT
+import pandas as pd
+
+from benchmark.io import markdown_table
 from benchmark.runner import RunConfig, read_trials, run_benchmark
 
-STAGES = ("t_settle_s", "t_perception_s", "t_completion_s", "t_detection_s", "t_execution_s")
-FULL_OBJECTS, FULL_POSES, FULL_METHODS = 10, 10, 2
+PER_POSE = ("t_settle_s", "t_perception_s")
+PER_TRIAL = ("t_completion_s", "t_detection_s", "t_execution_s")
+
+
+def _stage_table(trials: pd.DataFrame, wall_s: float, workers: int) -> pd.DataFrame:
+    ok = trials[trials["reason"] != "error"]
+    poses = ok.drop_duplicates(["object_id", "pose_index"])
+    rows = []
+    for stage in PER_POSE + PER_TRIAL:
+        source = poses if stage in PER_POSE else ok
+        values = source[stage].astype(float)
+        rows.append(
+            [
+                stage[2:-2],
+                "per pose" if stage in PER_POSE else "per trial",
+                f"{values.median():.3f}",
+                f"{values.sum():.1f}",
+                f"{100 * values.sum() / (wall_s * workers):.0f}%",
+            ]
+        )
+    return pd.DataFrame(rows, columns=["stage", "runs", "median s", "sum s", "share"])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--objects", default="pringles,mustard,jello")
-    parser.add_argument("--trials", type=int, default=3)
-    parser.add_argument("--methods", default=None)
+    parser.add_argument("--out", type=Path, required=True, help="a fresh run folder")
+    parser.add_argument("--objects", default="all")
+    parser.add_argument("--trials", type=int, default=10)
+    parser.add_argument("--methods", default="gpd,gpd+completion")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", type=Path, default=None, help="default: a temporary folder")
+    parser.add_argument("--report", type=Path, default=None, help="write the numbers as markdown")
     args = parser.parse_args()
-    methods = args.methods or (
-        "gpd,gpd+completion" if COMPLETION_CHECKPOINT.is_file() else "gpd,gpd+mirror"
-    )
-    out = args.out or Path(tempfile.mkdtemp(prefix="bench_run_timing_"))
+    if (args.out / "trials.csv").exists():
+        raise SystemExit(f"{args.out} already has trials: give a fresh --out to time a whole run")
     config = RunConfig(
         objects=args.objects,
         trials=args.trials,
-        methods=tuple(methods.split(",")),
+        methods=tuple(args.methods.split(",")),
         workers=args.workers,
         save_artifacts=True,
     )
+    load_before = os.getloadavg()[0]
     t0 = time.perf_counter()
-    outcome = run_benchmark(out, config, progress=True)
+    run_benchmark(args.out, config, progress=True)
     wall = time.perf_counter() - t0
-    if outcome.n_skipped:
-        raise SystemExit(f"{out} already had trials: give a fresh --out to time a whole run")
-    trials = read_trials(out / "trials.csv")
-    ok = trials[trials["reason"] != "error"]
-    t = ok[list(STAGES)].astype(float)
-    n_objects = trials["object_id"].nunique()
-    poses = ok.drop_duplicates(["object_id", "pose_index"])
-    per_pose = float(
-        (poses["t_settle_s"].astype(float) + poses["t_perception_s"].astype(float)).mean()
-    )
-    per_trial = float(t[["t_completion_s", "t_detection_s", "t_execution_s"]].sum(axis=1).mean())
-    work = per_pose * len(poses) + per_trial * len(ok)
-    overhead_per_object = max(0.0, (wall * args.workers - work) / n_objects)
-    full = (
-        per_pose * FULL_OBJECTS * FULL_POSES
-        + per_trial * FULL_OBJECTS * FULL_POSES * FULL_METHODS
-        + overhead_per_object * FULL_OBJECTS
-    ) / args.workers
-
-    print(f"\nmeasured: {len(trials)} trials ({args.objects} x {args.trials} poses x {methods}), ")
-    print(f"  {args.workers} workers, wall {wall:.1f} s (run folder {out})")
-    print(f"  errors: {int((trials['reason'] == 'error').sum())}")
-    print("per-stage wall time per trial (s):   median     mean")
-    for stage in STAGES:
-        print(f"  {stage[2:-2]:<32} {t[stage].median():7.3f}  {t[stage].mean():7.3f}")
-    print(f"  {'total':<32} {ok['t_total_s'].astype(float).median():7.3f}")
-    print(f"per pose (settle + perception, shared by methods): {per_pose:.3f} s")
-    print(f"per trial (completion + detection + execution):    {per_trial:.3f} s")
-    print(f"overhead per object (worker start, imports, World): {overhead_per_object:.1f} s")
-    print(
-        f"EXTRAPOLATED, not measured: full default table (200 trials) with {args.workers} "
-        f"workers ~ {full / 60:.1f} min (target <= 10 min)"
-    )
-    if "gpd+completion" not in methods:
-        print("  note: gpd+mirror stood in for gpd+completion (no completion checkpoint yet)")
+    load_after = os.getloadavg()[0]
+    trials = read_trials(args.out / "trials.csv")
+    n_err = int((trials["reason"] == "error").sum())
+    command = "python scripts/bench_run_timing.py " + " ".join(sys.argv[1:])
+    lines = [
+        "# Wall time of `bench run`",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"**{len(trials)} trials ({args.objects} x {args.trials} poses x {args.methods}) with "
+        f"{args.workers} workers: {wall:.0f} s wall ({wall / 60:.1f} min)**, {n_err} errors; "
+        f"load average {load_before:.1f} before, {load_after:.1f} after, {os.cpu_count()} cores.",
+        "",
+        "Share = the stage's summed wall time over (run wall time x workers); the rest is worker "
+        "start, imports, World compiles, restoring states and writing artefacts.",
+        "",
+        markdown_table(_stage_table(trials, wall, args.workers), index=False),
+        "",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    if args.report is not None:
+        args.report.parent.mkdir(parents=True, exist_ok=True)
+        args.report.write_text(text)
 
 
 if __name__ == "__main__":
