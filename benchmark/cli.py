@@ -15,6 +15,7 @@ from assets.kinova_gen3.robot import MenagerieError
 from assets.ycb.catalog import UnknownObjectError, YcbNotFoundError
 from assets.ycb.cli import add_subcommands as add_asset_subcommands
 from assets.ycb.download import YcbDownloadError
+from benchmark.completion_cli import add_subcommands as add_completion_subcommands
 
 
 class UsageError(Exception):
@@ -296,6 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--methods", default=None, help="comma-separated (default: all of the run)")
     _add_data_flags(show)
     show.set_defaults(func=_cmd_show)
+
+    completion = sub.add_parser("completion", help="completion network: data, training, Table I")
+    add_completion_subcommands(completion.add_subparsers(dest="completion_command", required=True))
     return parser
 
 

@@ -1,9 +1,10 @@
-"""Point-cloud operators in plain torch: farthest point sampling, kNN, Chamfer distance, F-score.
+"""Point-cloud operators: farthest point sampling, kNN, Chamfer distance, F-score.
 
 All batched functions take float tensors of shape (B, N, 3) in one common frame (the units are
 whatever the caller uses: metres for `points_world`, unitless after normalisation). No CUDA
-extensions. Nearest-neighbour searches use scipy's cKDTree on CPU tensors and chunked brute force
-(`chunk` query rows at a time) elsewhere, so an 8192 x 8192 distance matrix never exists whole.
+extensions: torch, with FPS of CPU tensors in numpy (completion/fps.py). Nearest-neighbour
+searches use scipy's cKDTree on CPU tensors and chunked brute force (`chunk` query rows at a time)
+elsewhere, so an 8192 x 8192 distance matrix never exists whole.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from typing import Literal
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
+
+from completion.fps import farthest_point_indices
 
 ChamferKind = Literal["l1", "l2"]
 KnnMethod = Literal["auto", "kdtree", "brute"]
@@ -33,6 +36,8 @@ def farthest_point_sample(
     centroid. The default makes the selected SET independent of the input order (up to exact
     distance ties), which keeps the completion network permutation invariant. Each later point
     maximises the Euclidean distance to the already selected ones; ties resolve to the lowest index.
+    Float32/float64 CPU tensors run `completion.fps` (numpy, same indices as the torch loop, much
+    faster); other devices and dtypes run the torch loop.
     """
     if points.dim() != 3 or points.shape[-1] != 3:
         raise ValueError(f"points must have shape (B, N, 3), got {tuple(points.shape)}")
@@ -49,6 +54,19 @@ def farthest_point_sample(
     else:
         centroid = points.mean(dim=1, keepdim=True)
         first = ((points - centroid) ** 2).sum(-1).argmax(dim=1)
+    if device.type == "cpu" and points.dtype in (torch.float32, torch.float64):
+        clouds = points.detach().numpy()
+        starts = first.tolist()
+        return torch.from_numpy(
+            np.stack([farthest_point_indices(clouds[i], n_samples, starts[i]) for i in range(b)])
+        )
+    return farthest_point_loop(points, n_samples, first)
+
+
+def farthest_point_loop(points: torch.Tensor, n_samples: int, first: torch.Tensor) -> torch.Tensor:
+    """The FPS loop in torch (any device): indices (B, n_samples) from the start indices (B,)."""
+    b, n, _ = points.shape
+    device = points.device
     pts = points.detach().transpose(1, 2).contiguous()  # B, 3, N: contiguous rows per coordinate
     idx = torch.empty(b, n_samples, dtype=torch.long, device=device)
     nearest_sq = torch.full((b, n), float("inf"), dtype=pts.dtype, device=device)

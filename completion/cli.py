@@ -1,0 +1,169 @@
+"""Command-line wiring of the completion steps that need no simulator: train and eval.
+
+Thin: argparse flags, input checks with messages that say what to do, then a call into
+completion.train_run / completion.eval_table. `bench completion train|eval` (via
+benchmark/completion_cli.py) and scripts/completion_train.py, completion_eval.py share these
+functions, so both take the same flags. Heavy imports (torch) happen when a step runs, not when the
+parser is built. Bad input raises `CompletionInputError` (exit code 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+
+class CompletionInputError(ValueError):
+    """Bad input for a completion step (missing data, unknown method); the message says how to
+    fix it."""
+
+
+def int_at_least(minimum: int) -> Callable[[str], int]:
+    """argparse type: an integer >= `minimum`."""
+
+    def parse(text: str) -> int:
+        value = int(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be {minimum} or more, got {value}")
+        return value
+
+    return parse
+
+
+positive_int = int_at_least(1)
+
+
+def command_line(argv: Sequence[str] | None = None) -> str:
+    """This process's command line as it can be rerun (`python scripts/x.py ...` or `bench ...`),
+    for the headers of the files a step writes."""
+    args = list(sys.argv if argv is None else argv)
+    head = ["python", args[0]] if args[0].endswith(".py") else [Path(args[0]).name]
+    return shlex.join(head + args[1:])
+
+
+def require_dataset(folder: Path, what: str) -> None:
+    """CompletionInputError unless `folder` holds a shard dataset (manifest.json); `what` says
+    which folder the flag should name."""
+    if not (folder / "manifest.json").is_file():
+        raise CompletionInputError(
+            f"{folder} has no manifest.json: {what}, as written by `bench completion generate` "
+            "(or scripts/completion_generate.py)"
+        )
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of the train step (see completion/train_run.py)."""
+    parser.add_argument("--data", type=Path, nargs="+", required=True, help="train split folders")
+    parser.add_argument("--out", type=Path, required=True, help="run folder (checkpoint, log)")
+    parser.add_argument("--config", choices=["small", "paper"], required=True)
+    parser.add_argument("--variant", choices=["A", "B", "C", "D"], required=True)
+    parser.add_argument("--epochs", type=positive_int, required=True, help="in total (resumable)")
+    parser.add_argument("--batch-size", type=positive_int, required=True)
+    parser.add_argument("--seed", type=int, required=True)
+    parser.add_argument("--threads", type=positive_int, required=True, help="torch CPU threads")
+    parser.add_argument("--norm-mode", choices=["paper", "baseline"], default="paper")
+    parser.add_argument("--time-budget-min", type=float, default=None)
+    parser.add_argument("--export", type=Path, default=None, help="write the small checkpoint")
+
+
+def run_train(args: argparse.Namespace) -> int:
+    """Train (resuming from --out), optionally export; prints one line per epoch."""
+    for folder in args.data:
+        require_dataset(folder, "--data takes train split folders (e.g. DATA/train)")
+    import torch
+
+    from completion.config import CompletionConfig
+    from completion.train_run import run_training
+
+    torch.set_num_threads(args.threads)
+    exported = run_training(
+        args.data,
+        args.out,
+        getattr(CompletionConfig, args.config)(args.variant),
+        args.epochs,
+        args.batch_size,
+        args.seed,
+        norm_mode=args.norm_mode,
+        time_budget_min=args.time_budget_min,
+        export_dir=args.export,
+        log=lambda line: print(line, flush=True),
+    )
+    if exported is not None:
+        print(exported, flush=True)
+    return 0
+
+
+def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
+    """The eval steps `rows` and `table` (see completion/eval_table.py) as sub-commands."""
+    sub = parser.add_subparsers(dest="step", required=True)
+    rows = sub.add_parser("rows", help="per-view metrics of each method -> OUT/rows/*.csv")
+    rows.add_argument("--data", type=Path, required=True, help="folder with the holdout splits")
+    rows.add_argument("--methods", required=True, help="comma-separated: none,mirror,network")
+    rows.add_argument("--checkpoint", type=Path, default=None, help="model.pt (network method)")
+    rows.add_argument("--max-views-per-object", type=positive_int, default=None)
+    rows.add_argument("--threads", type=positive_int, default=1)
+    rows.add_argument(
+        "--splits", default=None, help="comma-separated (default: holdout_views,holdout_models)"
+    )
+    rows.add_argument("--out", type=Path, required=True)
+    table = sub.add_parser("table", help="OUT/table.md and table.csv from OUT/rows/*.csv")
+    table.add_argument("--out", type=Path, required=True)
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    """The rows or the table step; prints the paths written."""
+    from completion import eval_table
+
+    if args.step == "table":
+        try:
+            print(eval_table.write_table(args.out, command_line()))
+        except FileNotFoundError as exc:
+            raise CompletionInputError(str(exc)) from exc
+        return 0
+    names = args.methods.split(",")
+    unknown = [n for n in names if n not in eval_table.METHODS]
+    if unknown:
+        raise CompletionInputError(
+            f"unknown methods {unknown} in --methods: choose from {', '.join(eval_table.METHODS)}"
+        )
+    if "network" in names and (args.checkpoint is None or not args.checkpoint.is_file()):
+        raise CompletionInputError(
+            f"the network method needs --checkpoint with a model.pt (got {args.checkpoint}): "
+            "export one with `bench completion train ... --export DIR`"
+        )
+    splits = args.splits.split(",") if args.splits else list(eval_table.SPLITS)
+    for split in splits:
+        require_dataset(args.data / split, f"--data takes the folder holding the {split} split")
+    import torch
+
+    torch.set_num_threads(args.threads)
+    methods = eval_table.make_methods(names, args.checkpoint)
+    command = command_line()
+    for path in eval_table.write_rows(
+        args.data, methods, args.out, command, splits, args.max_views_per_object
+    ):
+        print(path, flush=True)
+    return 0
+
+
+def script_main(
+    doc: str,
+    add_arguments: Callable[[argparse.ArgumentParser], None],
+    run: Callable[[argparse.Namespace], int],
+    argv: Sequence[str] | None = None,
+) -> int:
+    """main() of a scripts/ wrapper: parse with `add_arguments` (`doc` is the --help text), run,
+    and turn a CompletionInputError into a message and exit code 2."""
+    parser = argparse.ArgumentParser(
+        description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except CompletionInputError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2

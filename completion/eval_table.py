@@ -1,0 +1,187 @@
+"""Completion evaluation files like 3DSGrasp's Table I: seen (holdout views) vs unseen (holdout
+models), for `bench completion eval`.
+
+Step 1, `write_rows`: per method and split, <out>/rows/<split>__<method>.csv with one row per view
+(metrics of completion/evaluate.py), headed by the command that made it. Methods can run in
+separate processes. Step 2, `write_table`: <out>/table.md and table.csv from every rows file
+present: mean over objects of the per-object mean, the median over objects, the network against
+each baseline, and per-object tables.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Sequence
+from pathlib import Path
+
+from completion.api import NetworkCompleter
+from completion.evaluate import (
+    METRICS,
+    Method,
+    completer_method,
+    evaluate,
+    mean_over_objects,
+    mirror_method,
+    no_completion,
+    per_object,
+)
+
+SPLITS = {"holdout_views": "seen (holdout views)", "holdout_models": "unseen (holdout models)"}
+METHODS = ("none", "mirror", "network")
+METRIC_NAMES = {
+    "cd_l2_x1000": "L2 CD x1000",
+    "cd_l1_x1000": "L1 CD x1000",
+    "fscore_0.01": "F@0.01",
+}
+
+
+def make_methods(names: Sequence[str], checkpoint: Path | None) -> dict[str, Method]:
+    """name -> Method for names in METHODS; "network" loads `checkpoint`."""
+    methods: dict[str, Method] = {}
+    for name in names:
+        if name == "none":
+            methods[name] = no_completion
+        elif name == "mirror":
+            methods[name] = mirror_method
+        elif name == "network":
+            if checkpoint is None:
+                raise ValueError("the network method needs a checkpoint")
+            methods[name] = completer_method(NetworkCompleter.from_checkpoint(checkpoint))
+        else:
+            raise ValueError(f"unknown method {name!r}: choose from {', '.join(METHODS)}")
+    return methods
+
+
+def write_rows(
+    data: Path,
+    methods: dict[str, Method],
+    out: Path,
+    command: str,
+    splits: Sequence[str] = tuple(SPLITS),
+    max_views_per_object: int | None = None,
+    progress: bool = True,
+) -> list[Path]:
+    """Evaluate each method on data/<split> for each split; returns the rows files written."""
+    rows_dir = out / "rows"
+    rows_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, method in methods.items():
+        for split in splits:
+            rows = evaluate(data / split, {name: method}, max_views_per_object, progress)
+            path = rows_dir / f"{split}__{name}.csv"
+            with path.open("w", newline="") as f:
+                f.write(f"# {command}\n")
+                writer = csv.DictWriter(f, fieldnames=["object_id", "method", "view", *METRICS])
+                writer.writeheader()
+                writer.writerows(rows)
+            paths.append(path)
+    return paths
+
+
+def _read_rows(path: Path) -> tuple[str, list[dict[str, str]]]:
+    with path.open() as f:
+        command = f.readline().removeprefix("# ").strip()
+        return command, list(csv.DictReader(f))
+
+
+def _fmt(metric: str, value: float) -> str:
+    return f"{value:.3f}" if metric == "fscore_0.01" else f"{value:.2f}"
+
+
+def write_table(out: Path, command: str) -> Path:
+    """table.md + table.csv in `out` from out/rows/*.csv (both splits needed; FileNotFoundError
+    otherwise); `command` (this step's) joins the rows' commands in the header. Returns table.md."""
+    objects: dict[str, dict] = {}
+    means: dict[str, dict] = {}
+    commands: list[str] = []
+    for split in SPLITS:
+        rows: list[dict] = []
+        for path in sorted((out / "rows").glob(f"{split}__*.csv")):
+            row_command, r = _read_rows(path)
+            rows += r
+            commands.append(row_command)
+        if not rows:
+            raise FileNotFoundError(f"no {out}/rows/{split}__*.csv: run the rows step first")
+        objects[split] = per_object(rows)
+        means[split] = mean_over_objects(objects[split])
+    methods = [m for m in METHODS if m in means["holdout_views"]]
+    header = (
+        "Completion on the simulator's data, metrics in the partial's normalised frame (GT and "
+        "proposal mapped with the partial's T_p, S_p), mean over objects of the per-object mean. "
+        "F@0.01: threshold 0.01 normalised units = 1% of the partial's max radius (sub-mm to "
+        "~1.5 mm here), so the observed points themselves (none) score well on it. Proposals: "
+        "none = the 2048-point partial; mirror = mirrored + observed; network = 6144 predicted + "
+        "2048 observed (the paper's PC)."
+    )
+    lines = [
+        "# Completion, Table I style (seen = holdout views of training objects, "
+        "unseen = holdout models)",
+        "",
+        header,
+        "",
+        "Commands:",
+        "",
+        *[f"    {c}" for c in dict.fromkeys(commands)],
+        f"    {command}",
+        "",
+        "| Method | "
+        + " | ".join(f"{SPLITS[s]} {METRIC_NAMES[m]}" for s in SPLITS for m in METRICS)
+        + " |",
+        "|---|" + "---|" * (len(SPLITS) * len(METRICS)),
+    ]
+    csv_rows = []
+    for method in methods:
+        cells = [_fmt(m, means[s][method][m]) for s in SPLITS for m in METRICS]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Median over objects of the per-object mean L2 CD x1000 (robust to a few failures): "
+        + "; ".join(
+            f"{SPLITS[s]}: "
+            + ", ".join(f"{m} {means[s][m]['cd_l2_x1000_median']:.2f}" for m in methods)
+            for s in SPLITS
+        ),
+    ]
+    lines += ["", "Network vs baselines, mean L2 CD x1000 (lower is better):", ""]
+    if "network" in methods:
+        for s in SPLITS:
+            net = means[s]["network"]["cd_l2_x1000"]
+            for base in ("none", "mirror"):
+                if base in means[s]:
+                    b = means[s][base]["cd_l2_x1000"]
+                    lines.append(
+                        f"- {SPLITS[s]}: network {net:.2f} vs {base} {b:.2f} "
+                        f"({100.0 * (b - net) / b:+.1f}% {'better' if net < b else 'WORSE'})"
+                    )
+    for s in SPLITS:
+        n_obj = int(means[s][methods[0]]["n_objects"])
+        lines += ["", f"## Per object, {SPLITS[s]} ({n_obj} objects), L2 CD x1000 / F@0.01", ""]
+        lines.append("| Object | views | " + " | ".join(methods) + " |")
+        lines.append("|---|---|" + "---|" * len(methods))
+        for obj in sorted({o for (_, o) in objects[s]}):
+            vals = [objects[s].get((m, obj)) for m in methods]
+            n = int(vals[0]["n_views"]) if vals[0] else 0
+            cells = [f"{v['cd_l2_x1000']:.2f} / {v['fscore_0.01']:.3f}" if v else "-" for v in vals]
+            lines.append(f"| {obj} | {n} | " + " | ".join(cells) + " |")
+            for m, v in zip(methods, vals, strict=True):
+                if v:
+                    csv_rows.append({"split": s, "object_id": obj, "method": m, **v})
+        for m in methods:
+            csv_rows.append({"split": s, "object_id": "MEAN", "method": m, **means[s][m]})
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    with (out / "table.csv").open("w", newline="") as f:
+        for c in dict.fromkeys(commands):
+            f.write(f"# {c}\n")
+        fields = [
+            "split",
+            "object_id",
+            "method",
+            *METRICS,
+            "cd_l2_x1000_median",
+            "n_views",
+            "n_objects",
+        ]
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(csv_rows)
+    return out / "table.md"

@@ -1,0 +1,103 @@
+"""A training run from shard folders: pairs held in memory, one `train()` call per epoch under an
+optional time budget, and the export of a small checkpoint (what `bench completion train` runs).
+
+Resumable: a rerun with the same arguments continues from <out_dir>/checkpoint.pt (epochs already
+in the checkpoint are skipped in well under a second, so epochs=<done> just re-exports). With a time
+budget, training stops when one more epoch as long as the last would end past it (the epochs
+reached are in log.csv).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import torch
+from torch.utils.data import ConcatDataset, Dataset
+
+from completion.config import CompletionConfig
+from completion.dataset import NpzShardDataset
+from completion.normalize import GtNormMode
+from completion.train import CHECKPOINT, load_checkpoint, train
+
+
+class InMemoryPairs(Dataset):
+    """All (partial, gt) pairs of a shard dataset, normalised once and held in memory (random
+    access over shards would reload a shard per sample)."""
+
+    def __init__(self, root: Path, norm_mode: GtNormMode = "paper") -> None:
+        source = NpzShardDataset(root, norm_mode)
+        pairs = [source[i] for i in range(len(source))]
+        self.partial = torch.stack([p for p, _ in pairs])
+        self.gt = torch.stack([g for _, g in pairs])
+        self.manifest = source.manifest
+
+    def __len__(self) -> int:
+        return len(self.partial)
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.partial[index], self.gt[index]
+
+
+def export_checkpoint(run_dir: Path, data_dirs: Sequence[Path], out_dir: Path) -> Path:
+    """Model weights in fp16 + config (no optimiser state) -> out_dir/model.pt, with config.json,
+    manifest.json (the generator manifests of the training data, by folder) and log.csv;
+    NetworkCompleter.from_checkpoint loads it (the weights are cast back to fp32 on load)."""
+    ckpt = load_checkpoint(run_dir / CHECKPOINT)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "model": {k: v.half() if v.is_floating_point() else v for k, v in ckpt["model"].items()},
+        "config": ckpt["config"],
+        "train_config": ckpt["train_config"],
+        "epoch": ckpt["epoch"],
+        "seed": ckpt["seed"],
+    }
+    path = out_dir / "model.pt"
+    torch.save(payload, path)
+    (out_dir / "config.json").write_text(json.dumps(ckpt["config"], indent=1) + "\n")
+    manifests = {}
+    for data_dir in data_dirs:
+        top = data_dir.parent / "manifest.json"
+        manifests[str(data_dir)] = json.loads(
+            (top if top.is_file() else data_dir / "manifest.json").read_text()
+        )
+    (out_dir / "manifest.json").write_text(json.dumps(manifests, indent=1) + "\n")
+    shutil.copy(run_dir / "log.csv", out_dir / "log.csv")
+    return path
+
+
+def run_training(
+    data_dirs: Sequence[Path],
+    out_dir: Path,
+    config: CompletionConfig,
+    epochs: int,
+    batch_size: int,
+    seed: int,
+    norm_mode: GtNormMode = "paper",
+    time_budget_min: float | None = None,
+    export_dir: Path | None = None,
+    log: Callable[[str], None] = print,
+) -> Path | None:
+    """Train on the train-split folders `data_dirs` until `epochs` epochs are done in total (or the
+    time budget, minutes, ends the run); checkpoint and log.csv in `out_dir`. Returns the exported
+    model.pt when `export_dir` is given, else None. `log` gets one progress line per epoch."""
+    dataset = ConcatDataset([InMemoryPairs(d, norm_mode) for d in data_dirs])
+    log(f"{len(dataset)} training pairs from {[str(d) for d in data_dirs]}")
+    start = last = time.perf_counter()
+    # One train() call per epoch: each resumes from the last checkpoint, so the time budget can
+    # stop between epochs without changing what an uninterrupted run computes.
+    for epoch in range(1, epochs + 1):
+        train(dataset, config, out_dir, epoch, batch_size, seed, resume=True)
+        now = time.perf_counter()
+        minutes, epoch_minutes = (now - start) / 60.0, (now - last) / 60.0
+        last = now
+        log(f"epoch {epoch} done, {minutes:.1f} min this session")
+        if time_budget_min is not None and minutes + epoch_minutes > time_budget_min:
+            log(f"stopping: another epoch would pass {time_budget_min} min")
+            break
+    if export_dir is None:
+        return None
+    return export_checkpoint(out_dir, data_dirs, export_dir)
