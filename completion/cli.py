@@ -67,6 +67,22 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--norm-mode", choices=["paper", "baseline"], default="paper")
     parser.add_argument("--time-budget-min", type=float, default=None)
     parser.add_argument("--export", type=Path, default=None, help="write the small checkpoint")
+    parser.add_argument(
+        "--device", default="cpu", help="torch device of the model and batches (cpu, cuda, ...)"
+    )
+
+
+def _check_device(torch, device: str) -> None:
+    """CompletionInputError for a device string torch does not know or cannot use here."""
+    try:
+        kind = torch.device(device).type
+    except RuntimeError as exc:
+        raise CompletionInputError(f"--device {device!r}: {exc}") from None
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise CompletionInputError(
+            f"--device {device}: this torch ({torch.__version__}) sees no CUDA GPU; install a CUDA "
+            "build of torch on a GPU machine, or train with --device cpu"
+        )
 
 
 def run_train(args: argparse.Namespace) -> int:
@@ -78,6 +94,7 @@ def run_train(args: argparse.Namespace) -> int:
     from completion.config import CompletionConfig
     from completion.train_run import run_training
 
+    _check_device(torch, args.device)
     torch.set_num_threads(args.threads)
     exported = run_training(
         args.data,
@@ -90,6 +107,7 @@ def run_train(args: argparse.Namespace) -> int:
         time_budget_min=args.time_budget_min,
         export_dir=args.export,
         log=lambda line: print(line, flush=True),
+        device=args.device,
     )
     if exported is not None:
         print(exported, flush=True)

@@ -99,10 +99,13 @@ class TrainState:
     epoch: int  # completed epochs
 
 
-def make_state(config: CompletionConfig, tc: TrainConfig, seed: int) -> TrainState:
-    """Fresh model (weights from `seed`), AdamW and the lr schedule."""
+def make_state(
+    config: CompletionConfig, tc: TrainConfig, seed: int, device: str = "cpu"
+) -> TrainState:
+    """Fresh model (weights from `seed`, drawn on the CPU, then moved to `device`), AdamW and the
+    lr schedule."""
     torch.manual_seed(seed)
-    model = CompletionNet(config)
+    model = CompletionNet(config).to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda e: lr_factor(e, tc))
     return TrainState(model, optimizer, scheduler, 0)
@@ -130,7 +133,9 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     return torch.load(Path(path), map_location="cpu", weights_only=False)
 
 
-def _resume(path: Path, config: CompletionConfig, tc: TrainConfig, seed: int) -> TrainState:
+def _resume(
+    path: Path, config: CompletionConfig, tc: TrainConfig, seed: int, device: str
+) -> TrainState:
     ckpt = load_checkpoint(path)
     saved = CompletionConfig.from_dict(ckpt["config"])
     if saved != config or ckpt["train_config"] != dataclasses.asdict(tc) or ckpt["seed"] != seed:
@@ -138,7 +143,7 @@ def _resume(path: Path, config: CompletionConfig, tc: TrainConfig, seed: int) ->
             f"{path} was written with a different config, train config or seed: use another "
             "out_dir or resume=False to start over"
         )
-    state = make_state(config, tc, seed)
+    state = make_state(config, tc, seed, device)
     state.model.load_state_dict(ckpt["model"])
     state.optimizer.load_state_dict(ckpt["optimizer"])
     state.scheduler.load_state_dict(ckpt["scheduler"])
@@ -161,7 +166,9 @@ def _run_epoch(
     sums = {"loss": 0.0, "loss_coarse": 0.0, "loss_dense": 0.0}
     n = 0
     start = time.perf_counter()
+    device = next(model.parameters()).device
     for partial, gt in loader:
+        partial, gt = partial.to(device), gt.to(device)
         loss, lc, ld = completion_loss(model(partial), gt, tc.loss_kind)
         if not torch.isfinite(loss):
             raise FloatingPointError(f"non-finite loss {loss.item()} at epoch {state.epoch}")
@@ -227,13 +234,16 @@ def train(
     seed: int,
     resume: bool = True,
     train_config: TrainConfig | None = None,
+    device: str = "cpu",
 ) -> CompletionNet:
     """Train until `epochs` epochs are complete in total; returns the model (in eval mode).
 
     `dataset` yields (partial (n_input, 3), gt (M, 3)) float32 tensors ALREADY in the partial's
     normalised frame (e.g. `NpzShardDataset`, which normalises world-frame shards on access). With
     resume=True and a checkpoint in `out_dir`, training continues from it (the config, train config
-    and seed must match) and reproduces the uninterrupted run's batches.
+    and seed must match) and reproduces the uninterrupted run's batches. `device` ("cpu",
+    "cuda", "cuda:1", ...) is where the model and batches live; checkpoints load on any device (on
+    a GPU, results are not bit-identical across resumes: CUDA kernels are not deterministic).
     """
     tc = train_config or TrainConfig()
     if epochs < 1 or batch_size < 1 or len(dataset) == 0:
@@ -245,10 +255,10 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path, log_path = out / CHECKPOINT, out / "log.csv"
     if resume and ckpt_path.is_file():
-        state = _resume(ckpt_path, config, tc, seed)
+        state = _resume(ckpt_path, config, tc, seed, device)
     else:
         log_path.unlink(missing_ok=True)
-        state = make_state(config, tc, seed)
+        state = make_state(config, tc, seed, device)
     while state.epoch < epochs:
         row = _run_epoch(state, dataset, batch_size, seed, tc)
         save_checkpoint(ckpt_path, state, tc, seed)

@@ -80,6 +80,7 @@ def run_training(
     time_budget_min: float | None = None,
     export_dir: Path | None = None,
     log: Callable[[str], None] = print,
+    device: str = "cpu",
 ) -> Path | None:
     """Train on the train-split folders `data_dirs` until `epochs` epochs are done in total (or the
     time budget, minutes, ends the run); checkpoint and log.csv in `out_dir`. Returns the exported
@@ -90,7 +91,7 @@ def run_training(
     # One train() call per epoch: each resumes from the last checkpoint, so the time budget can
     # stop between epochs without changing what an uninterrupted run computes.
     for epoch in range(1, epochs + 1):
-        train(dataset, config, out_dir, epoch, batch_size, seed, resume=True)
+        train(dataset, config, out_dir, epoch, batch_size, seed, resume=True, device=device)
         now = time.perf_counter()
         minutes, epoch_minutes = (now - start) / 60.0, (now - last) / 60.0
         last = now

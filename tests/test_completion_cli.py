@@ -104,3 +104,15 @@ def test_generate_train_eval_tiny_run(tmp_path, capsys) -> None:
         (row,) = list(csv.DictReader(f))
     assert row["object_id"] == "011_banana" and float(row["cd_l2_x1000"]) > 0
     assert (res / "table.csv").is_file()
+
+
+@pytest.mark.parametrize(("device", "message"), [("warp9", "--device 'warp9'"), ("cuda", "CUDA")])
+def test_train_refuses_a_device_it_cannot_use(tmp_path, capsys, device, message) -> None:
+    import torch
+
+    if device == "cuda" and torch.cuda.is_available():
+        pytest.skip("this machine has a CUDA GPU")
+    (tmp_path / "manifest.json").write_text("{}")
+    argv = ["train", "--data", str(tmp_path), "--out", str(tmp_path / "run"), *TRAIN_FLAGS]
+    assert main(["completion", *argv, "--device", device]) == 2
+    assert message in capsys.readouterr().err
