@@ -20,8 +20,12 @@ also register factories in the entry-point group "sim3dsgrasp.methods":
     [project.entry-points."sim3dsgrasp.methods"]
     my-method = "my_pkg.bench:make_method"
 
-A completer factory gets the trial's `CompletionContext` (camera position, seeded generator, and
-the ground-truth surface for oracles) and returns a `completion.api.Completer`.
+A completer factory gets the trial's `CompletionContext` (camera position, seeded generator, the
+depth image, and the ground-truth surface for oracles) and returns a `completion.api.Completer`.
+Your own completion checkpoint (e.g. the paper config trained on a GPU) is one line:
+
+    def make_method():  # my_pkg/bench.py; run with --methods gpd,paper=my_pkg.bench:make_method
+        return network_method("paper", "runs/paper_d/export/model.pt")
 """
 
 from __future__ import annotations
@@ -47,8 +51,8 @@ from grasping.detector import Detector, DetectorConfig, GPDDetector
 REPO_ROOT = Path(__file__).resolve().parents[1]
 COMPLETION_CHECKPOINT = REPO_ROOT / "completion" / "checkpoints" / "small" / "model.pt"
 COMPLETION_COMMAND = (
-    "python scripts/completion_train.py ... --export completion/checkpoints/small "
-    "(the full command is in that script's docstring)"
+    "bench completion train ... --export completion/checkpoints/small "
+    "(the full command is in completion/checkpoints/small/README.md)"
 )
 ENTRY_POINT_GROUP = "sim3dsgrasp.methods"
 # The paper's sizes: PP = 2048 observed points, PM = 6144 predicted ones.
@@ -138,23 +142,42 @@ def default_detector() -> GPDDetector:
 
 
 @functools.cache
-def _network_model() -> Any:
+def _network_model(checkpoint: Path) -> Any:
     from completion.api import NetworkCompleter
 
-    return NetworkCompleter.from_checkpoint(COMPLETION_CHECKPOINT).model
+    return NetworkCompleter.from_checkpoint(checkpoint).model
 
 
-def network_completer(context: CompletionContext) -> Completer:
-    """The 3DSGrasp network (loaded once per process); the trial's seed drives resampling."""
-    from completion.api import NetworkCompleter
+def network_completer_factory(
+    checkpoint: Path = COMPLETION_CHECKPOINT, carve: bool = False
+) -> CompleterFactory:
+    """Completer factory of a completion checkpoint (completion.train format; the model is loaded
+    once per process, the trial's seed drives resampling); carve=True adds free-space carving
+    against the trial's depth image and the table plane (completion.visibility)."""
 
-    return NetworkCompleter(_network_model(), seed=int(context.rng.integers(2**31)))
+    def factory(context: CompletionContext) -> Completer:
+        from completion.api import NetworkCompleter
+
+        model = _network_model(Path(checkpoint))
+        completer = NetworkCompleter(model, seed=int(context.rng.integers(2**31)))
+        if not carve:
+            return completer
+        settings = CarveSettings(plane_z=SceneConfig().table_top_z)
+        return CarvedCompleter(completer, context.view, settings)
+
+    return factory
 
 
-def carved_network_completer(context: CompletionContext) -> Completer:
-    """The network followed by free-space carving against the trial's depth image and the table."""
-    settings = CarveSettings(plane_z=SceneConfig().table_top_z)
-    return CarvedCompleter(network_completer(context), context.view, settings)
+def network_method(name: str, checkpoint: str | Path, carve: bool = False) -> Method:
+    """A method running the built-in detector on the completion of your own checkpoint, e.g. the
+    paper config trained on a GPU: return it from a plug-in factory (see the module docstring)."""
+    return Method(
+        name,
+        default_detector,
+        network_completer_factory(Path(checkpoint), carve),
+        f"GPD on the completion of {checkpoint}" + (", carved" if carve else ""),
+        {str(checkpoint): "bench completion train ... --export DIR"},
+    )
 
 
 def mirror_completer(context: CompletionContext) -> Completer:
@@ -181,7 +204,7 @@ def _builtin() -> dict[str, Method]:
         "gpd+completion": Method(
             "gpd+completion",
             default_detector,
-            network_completer,
+            network_completer_factory(),
             "GPD on the 3DSGrasp network's merged cloud",
             {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),
@@ -197,7 +220,7 @@ def _builtin() -> dict[str, Method]:
         "gpd+completion+carve": Method(
             "gpd+completion+carve",
             default_detector,
-            carved_network_completer,
+            network_completer_factory(carve=True),
             "GPD on the network's completion, carved by the depth image's free space",
             {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),

@@ -17,9 +17,11 @@ import pytest
 
 from benchmark.io import read_ply
 from benchmark.methods import (
+    COMPLETION_CHECKPOINT,
     Method,
     MethodError,
     default_detector,
+    network_method,
     parse_method_specs,
     resolve_method,
 )
@@ -181,3 +183,15 @@ def test_method_specs() -> None:
         resolve_method("x=no_colon")
     with pytest.raises(MethodError, match="twice"):
         parse_method_specs("gpd,gpd")
+
+
+def own_checkpoint() -> Method:
+    return network_method("own", COMPLETION_CHECKPOINT, carve=True)
+
+
+def test_own_checkpoint_plug_in(tmp_path: Path) -> None:
+    method = resolve_method(f"paper={__name__}:own_checkpoint")
+    assert method.name == "paper" and method.completer_factory is not None
+    method.check_artefacts()  # the shipped checkpoint exists
+    with pytest.raises(MethodError, match="missing.pt"):
+        network_method("x", tmp_path / "missing.pt").check_artefacts()
