@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from typing import Literal, Protocol
 
@@ -16,10 +17,17 @@ from grasping.candidates import (
     HandCandidates,
     generate_candidates,
 )
-from grasping.classifier import LeNet, default_classifier, score_images
+from grasping.classifier import (
+    CNN_DTYPES,
+    CnnDtype,
+    LeNet,
+    cached_scorer,
+    default_classifier,
+    resolve_cnn_dtype,
+)
 from grasping.grasp import Grasp, from_gpd_hand
 from grasping.hand import HandGeometry
-from grasping.images import ImageGeometry, OcclusionMap, grasp_images
+from grasping.images import ImageGeometry, OcclusionMap, SparseGraspImages, sparse_grasp_images
 from grasping.preprocess import Cloud, preprocess
 
 
@@ -41,8 +49,17 @@ class DetectorConfig:
         None when the table is unknown.
     scorer: "cnn" (LeNet on grasp images: the classifier passed to detect(), else the shipped
         15-channel one, grasping.classifier.DEFAULT_WEIGHTS) or "antipodal" (geometry).
-    image_batch: candidates per image + CNN batch (bounds memory: 256 x 15 x 60 x 60 float32 =
-        55 MB).
+    image_batch: candidates per image + CNN batch; every CNN batch has exactly this many images
+        (the last one padded), so a score does not depend on the other candidates. 32 keeps a
+        batch's activations in the CPU caches (fastest here; 128 is ~25% slower).
+    cnn_dtype: arithmetic of the CNN's convolutions and FC1: "bfloat16" (~4x faster where the CPU
+        has AMX / AVX512-BF16; on the benchmark clouds margins differ from float32 by 0.008
+        median, 0.05 at most, on a +-25 scale), "float32", or "auto" (bfloat16 exactly where
+        native, grasping.classifier.native_bfloat16). FC2 and the margins are float32 always.
+    workers: threads that build and score image batches concurrently (numpy and torch release
+        the GIL). Each runs torch at the process's torch.get_num_threads(), so keep workers x
+        torch threads <= cores: on 2 cores, workers=2 with torch.set_num_threads(1). Results do
+        not depend on it.
     """
 
     num_samples: int = 500
@@ -61,7 +78,9 @@ class DetectorConfig:
     min_points: int = 20
     scorer: Literal["cnn", "antipodal"] = "cnn"
     channels: Literal[15, 3] = 15
-    image_batch: int = 256
+    image_batch: int = 32
+    cnn_dtype: CnnDtype = "auto"
+    workers: int = 1
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -71,6 +90,13 @@ class DetectorConfig:
             raise ValueError(f"channels must be 15 or 3, got {self.channels}")
         if self.num_samples < 1 or self.num_selected < 1:
             raise ValueError("num_samples and num_selected must be at least 1")
+        if self.image_batch < 1 or self.workers < 1:
+            raise ValueError(
+                f"image_batch and workers must be at least 1, got {self.image_batch}, "
+                f"{self.workers}"
+            )
+        if self.cnn_dtype not in CNN_DTYPES:
+            raise ValueError(f"cnn_dtype must be one of {CNN_DTYPES}, got {self.cnn_dtype!r}")
 
     def candidate_settings(self) -> CandidateSettings:
         return CandidateSettings(
@@ -87,7 +113,10 @@ class DetectorConfig:
         )
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The fields, plus cnn_dtype_effective: what "auto" resolves to on this CPU (it changes
+        the scores slightly, so records must say which one ran)."""
+        effective = str(resolve_cnn_dtype(self.cnn_dtype)).removeprefix("torch.")
+        return {**asdict(self), "cnn_dtype_effective": effective}
 
 
 @dataclass
@@ -101,8 +130,9 @@ class DetectionDiagnostics(CandidateCounts):
 
 @dataclass
 class DetectionResult:
-    """Grasps best first (at most num_selected), diagnostics, and seconds per stage
-    (preprocess, candidates, images, scoring)."""
+    """Grasps best first (at most num_selected), diagnostics, and wall-clock seconds per stage
+    (preprocess, candidates, images, scoring). With cfg.workers > 1 images and scoring overlap:
+    their seconds are shares of the overlapped time, in proportion to each one's busy time."""
 
     grasps: list[Grasp]
     diagnostics: DetectionDiagnostics
@@ -145,8 +175,15 @@ def candidate_images(
     The occlusion probes come from cfg.seed and are the same for every call, so an image does not
     depend on which other candidates share its batch (training data uses this too).
     """
+    return candidate_sparse_images(cloud, cands, occlusion, cfg).dense()
+
+
+def candidate_sparse_images(
+    cloud: Cloud, cands: HandCandidates, occlusion: OcclusionMap | None, cfg: DetectorConfig
+) -> SparseGraspImages:
+    """candidate_images() before densifying: the occupied pixels, which detect() scores."""
     image_seed = np.random.SeedSequence(cfg.seed).spawn(2)[1]
-    return grasp_images(
+    return sparse_grasp_images(
         cloud, cands, occlusion, cfg.channels, ImageGeometry(), np.random.default_rng(image_seed)
     )
 
@@ -166,19 +203,44 @@ def _scores(
         timings["scoring"] = time.perf_counter() - t0
         return scores
     assert classifier is not None
+    return _cnn_scores(cloud, cands, camera_pos_world, cfg, classifier, timings)
+
+
+def _cnn_scores(
+    cloud: Cloud,
+    cands: HandCandidates,
+    camera_pos_world: np.ndarray,
+    cfg: DetectorConfig,
+    classifier: LeNet,
+    timings: dict[str, float],
+) -> np.ndarray:
     t0 = time.perf_counter()
     occlusion = OcclusionMap(cloud.points_world, camera_pos_world, cfg.voxel_m)
-    timings["images"] = time.perf_counter() - t0
-    scores = []
-    for start in range(0, len(cands), cfg.image_batch):
+    t1 = time.perf_counter()
+    scorer = cached_scorer(classifier, cfg.cnn_dtype)
+    t2 = time.perf_counter()
+
+    def score_batch(start: int) -> tuple[np.ndarray, float, float]:
         part = subset(cands, slice(start, start + cfg.image_batch))
         t0 = time.perf_counter()
-        images = candidate_images(cloud, part, occlusion, cfg)
+        images = candidate_sparse_images(cloud, part, occlusion, cfg)
         t1 = time.perf_counter()
-        scores.append(score_images(classifier, images, batch_size=cfg.image_batch))
-        timings["images"] += t1 - t0
-        timings["scoring"] += time.perf_counter() - t1
-    return np.concatenate(scores)
+        scores = scorer.sparse_margins(images, cfg.image_batch).double().numpy()
+        return scores, t1 - t0, time.perf_counter() - t1
+
+    starts = range(0, len(cands), cfg.image_batch)
+    if cfg.workers == 1:
+        done = [score_batch(start) for start in starts]
+    else:
+        with ThreadPoolExecutor(cfg.workers) as pool:
+            done = list(pool.map(score_batch, starts))
+    # With several workers, building and scoring overlap: split the stage's wall time between
+    # them in proportion to their busy times, so that the timings still add up to the wall time.
+    busy_images, busy_scoring = sum(d[1] for d in done), sum(d[2] for d in done)
+    share = (time.perf_counter() - t2) / max(busy_images + busy_scoring, 1e-12)
+    timings["images"] = t1 - t0 + busy_images * share
+    timings["scoring"] = t2 - t1 + busy_scoring * share
+    return np.concatenate([d[0] for d in done])
 
 
 def subset(cands: HandCandidates, index: slice | np.ndarray) -> HandCandidates:

@@ -10,6 +10,8 @@ Per projection the 15-channel image has: the mean hand-frame normal (3 channels,
 to [0, 1]), a depth map (1 - normalised depth of the nearest point, 0 where empty) and the fraction
 of the box's probe points that are occluded from the camera. The 3-channel image is the normals of
 projection 0.
+sparse_grasp_images gives the values of the occupied pixels only (what the detector's CNN path
+densifies straight into its own layout and dtype); grasp_images the dense float32 array.
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import sparse
 
 from grasping.candidates import HandCandidates, points_in_hand_box
 from grasping.preprocess import Cloud
@@ -110,6 +111,36 @@ def _pixels(uvw: np.ndarray, geo: ImageGeometry) -> tuple[np.ndarray, np.ndarray
     return np.minimum((unit * geo.size).astype(np.int64), geo.size - 1), unit
 
 
+@dataclass(frozen=True)
+class PixelValues:
+    """Channels [channel, channel + k) of some pixels: values (P, k) float32 at pixels (P,) int64,
+    each pixel = (candidate * size + row) * size + col. Pixels are unique within one PixelValues."""
+
+    pixel: np.ndarray
+    channel: int
+    values: np.ndarray
+
+
+@dataclass(frozen=True)
+class SparseGraspImages:
+    """Grasp images (count, channels, size, size) as the values of their occupied pixels (the
+    images are ~90% empty): a pixel / channel not listed in parts is 0 (a listed one may be 0 too,
+    e.g. an unoccluded probe pixel). dense() gives the float32 array."""
+
+    count: int
+    channels: int
+    size: int
+    parts: tuple[PixelValues, ...]
+
+    def dense(self) -> np.ndarray:
+        """(count, channels, size, size) float32: a view of pixel-major (count, size, size,
+        channels) memory, so torch.from_numpy(...) is a channels_last tensor without a copy."""
+        pixels = np.zeros((self.count * self.size * self.size, self.channels), dtype=np.float32)
+        for part in self.parts:
+            pixels[part.pixel, part.channel : part.channel + part.values.shape[1]] = part.values
+        return pixels.reshape(self.count, self.size, self.size, self.channels).transpose(0, 3, 1, 2)
+
+
 def grasp_images(
     cloud: Cloud,
     cands: HandCandidates,
@@ -118,63 +149,110 @@ def grasp_images(
     geometry: ImageGeometry = ImageGeometry(),
     rng: np.random.Generator | None = None,
 ) -> np.ndarray:
-    """Grasp images (C, channels, size, size) float32 for the hands in cands.
+    """Grasp images (C, channels, size, size) float32 for the hands in cands (sparse_grasp_images
+    made dense: pixel-major memory, see SparseGraspImages.dense)."""
+    return sparse_grasp_images(cloud, cands, occlusion, channels, geometry, rng).dense()
+
+
+def sparse_grasp_images(
+    cloud: Cloud,
+    cands: HandCandidates,
+    occlusion: OcclusionMap | None,
+    channels: int = 15,
+    geometry: ImageGeometry = ImageGeometry(),
+    rng: np.random.Generator | None = None,
+) -> SparseGraspImages:
+    """The occupied pixels of the grasp images of the hands in cands (see grasp_images).
 
     occlusion and rng (which draws the occlusion probe points, the same hand-frame probes for every
     candidate) are needed for channels == 15 only.
     """
     if channels not in (3, 15):
         raise ValueError(f"channels must be 15 or 3 (GPD's two image types), got {channels}")
-    n_c, size = len(cands), geometry.size
-    n_proj = 3 if channels == 15 else 1
-    images = np.zeros((n_c, n_proj, _CHANNELS_PER_PROJECTION, size, size), dtype=np.float32)
+    if channels == 15 and (rng is None or occlusion is None):
+        raise ValueError(
+            "grasp_images: 15-channel images need an OcclusionMap and an rng (random probes)"
+        )
     cand, index, uvw = points_in_hand_box(
         cloud.points_world, cands, geometry.lo, geometry.lo + geometry.extent
     )
     cell, unit = _pixels(uvw, geometry)
     normals = np.einsum("mj,mjk->mk", cloud.normals_world[index], cands.frames_world[cand])
-    for p, (r_ax, c_ax, d_ax) in enumerate(_PROJECTIONS[:n_proj]):
-        # Scatter per occupied pixel only: the images are ~98% empty.
-        pix, inv = np.unique(
-            (cand * size + cell[:, r_ax]) * size + cell[:, c_ax], return_inverse=True
+    if channels == 3:
+        part = _surface_pixels(cand, cell, unit, normals, _PROJECTIONS[0], geometry.size)
+        values = part.values[:, :3]
+        return SparseGraspImages(
+            len(cands), 3, geometry.size, (PixelValues(part.pixel, 0, values),)
         )
-        count = np.bincount(inv, minlength=len(pix))
-        c_idx, r_idx, col_idx = pix // (size * size), (pix // size) % size, pix % size
-        for k in range(3):
-            mean = np.bincount(inv, weights=normals[:, k], minlength=len(pix)) / count
-            images[c_idx, p, k, r_idx, col_idx] = (mean + 1) / 2
-        depth = np.zeros(len(pix))
-        np.maximum.at(depth, inv, 1.0 - unit[:, d_ax])
-        images[c_idx, p, 3, r_idx, col_idx] = depth
-    if channels == 15:
-        if rng is None or occlusion is None:
-            raise ValueError(
-                "grasp_images: 15-channel images need an OcclusionMap and an rng (random probes)"
-            )
-        _add_occlusion(images, cands, occlusion, geometry, rng)
-        return images.reshape(n_c, 15, size, size)
-    return images[:, 0, :3]
+    parts = []
+    for p, projection in enumerate(_PROJECTIONS):
+        part = _surface_pixels(cand, cell, unit, normals, projection, geometry.size)
+        parts.append(PixelValues(part.pixel, p * _CHANNELS_PER_PROJECTION, part.values))
+    assert rng is not None and occlusion is not None
+    parts += _occlusion_pixels(cands, occlusion, geometry, rng)
+    return SparseGraspImages(len(cands), 15, geometry.size, tuple(parts))
 
 
-def _add_occlusion(
-    images: np.ndarray,
+def _surface_pixels(
+    cand: np.ndarray,
+    cell: np.ndarray,
+    unit: np.ndarray,
+    normals: np.ndarray,
+    projection: tuple[int, int, int],
+    size: int,
+) -> PixelValues:
+    """Mean hand-frame normal (mapped to [0, 1]) and depth channel of one projection, per
+    occupied pixel: values (P, 4) at channel 0."""
+    r_ax, c_ax, d_ax = projection
+    key = (cand * size + cell[:, r_ax]) * size + cell[:, c_ax]
+    order = np.argsort(key)
+    sorted_key = key[order]
+    first = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
+    inv = np.empty(len(key), dtype=np.int64)
+    inv[order] = np.cumsum(np.r_[False, sorted_key[1:] != sorted_key[:-1]])
+    count = np.diff(np.r_[first, len(key)])
+    values = np.empty((len(first), 4), dtype=np.float32)
+    for k in range(3):
+        # bincount adds in point order, so a pixel's mean does not depend on the other candidates.
+        mean = np.bincount(inv, weights=normals[:, k], minlength=len(first)) / count
+        values[:, k] = (mean + 1) / 2
+    # Depth: 1 - normalised depth of the nearest point (max is exact in any order).
+    values[:, 3] = np.maximum.reduceat(1.0 - unit[order, d_ax], first)
+    return PixelValues(sorted_key[first], 0, values)
+
+
+def _occlusion_pixels(
     cands: HandCandidates,
     occlusion: OcclusionMap,
     geo: ImageGeometry,
     rng: np.random.Generator,
-) -> None:
-    """Fill channel 4 of each projection with the occluded fraction of probe points per pixel."""
+) -> list[PixelValues]:
+    """Channel 4 of each projection: the occluded fraction of the probe points per pixel.
+
+    The probes are the same hand-frame points for every candidate, so each projection has the same
+    few hundred probe pixels in every image: values (C * U, 1) over those U pixels per candidate.
+    """
     n_c, size = len(cands), geo.size
     probes = geo.lo + rng.random((geo.occlusion_probes, 3)) * geo.extent  # hand frame
-    hidden = occlusion.occluded_in_hands(cands.base_world, cands.frames_world, probes)
+    hidden_c, hidden_j = np.nonzero(
+        occlusion.occluded_in_hands(cands.base_world, cands.frames_world, probes)
+    )
     cell, _ = _pixels(probes, geo)
+    first_pixel = (np.arange(n_c) * (size * size))[:, None]
+    parts = []
     for p, (r_ax, c_ax, _) in enumerate(_PROJECTIONS):
-        pix = cell[:, r_ax] * size + cell[:, c_ax]
-        # probe -> pixel incidence, scaled so that hidden @ it gives the hidden fraction per pixel
-        probe_count = np.bincount(pix, minlength=size * size)
-        incidence = sparse.csr_matrix(
-            (1.0 / probe_count[pix], (np.arange(len(pix)), pix)),
-            shape=(len(pix), size * size),
+        pixels, probe_pixel, probe_count = np.unique(
+            cell[:, r_ax] * size + cell[:, c_ax], return_inverse=True, return_counts=True
         )
-        frac = (incidence.T @ hidden.T.astype(np.float32)).T
-        images[:, p, 4] = frac.reshape(n_c, size, size)
+        hidden = np.bincount(
+            hidden_c * len(pixels) + probe_pixel[hidden_j], minlength=n_c * len(pixels)
+        ).reshape(n_c, len(pixels))
+        frac = (hidden / probe_count).astype(np.float32)
+        parts.append(
+            PixelValues(
+                (first_pixel + pixels).reshape(-1),
+                p * _CHANNELS_PER_PROJECTION + 4,
+                frac.reshape(-1, 1),
+            )
+        )
+    return parts

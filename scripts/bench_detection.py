@@ -1,95 +1,255 @@
-"""Benchmark the GPD-like detector: median time per stage and candidate counts.
+"""Benchmark the GPD-like detector on the benchmark's own clouds: seconds per stage.
 
-Run: python scripts/bench_detection.py [--samples 100 500 1000] [--runs 5] [--threads 2]
-     [--ycb 006_mustard_bottle]
+Run (with MENAGERIE_ROOT, YCB_ROOT and MUJOCO_GL=egl set):
+    python scripts/bench_detection.py --poses 1 --runs 3 --setups 1x1 1x2 \
+        --out results/detection_bench
 
-The cloud is a synthetic single view of a box on a table (default 6 x 6 x 12 cm, the box GPD's C++
-was timed on, see shared/reference/gpd.md), or with --ycb a YCB mesh from $YCB_ROOT standing on the
-table: 30k seeded surface samples, keeping those whose face normal looks at the camera (a single
-view without self-occlusion). The CNN is an untrained LeNet (its cost does not depend
-on its weights). Stage timings are wall-clock seconds (median of --runs); "cpu" is the median
-process CPU time of a whole detection, which is less sensitive to other jobs on a shared machine
-(with 2 threads it can exceed the wall time). Report the printed load average with the numbers.
+Clouds: for each benchmark object (--objects, default the ten) and pose 0..K-1 of --seed, the
+segmented partial cloud of benchmark.capture.World.snapshot, as the benchmark sees it.
+Detector: the benchmark's own settings (benchmark.methods.detector_config(): the shipped trained
+LeNet, the table plane) with --samples samples and the CNN in --dtype.
+Setups "TxW": T torch threads and W workers (DetectorConfig.workers: image/CNN batches built and
+scored concurrently). 1x1 is how the benchmark's worker processes run; on 2 cores, 2x1 gives the
+CNN both cores, 1x2 overlaps image creation (numpy) with the CNN. Run 2x1 only when no other job
+holds a core: torch's OpenMP threads then wait for each other at every op (~10x slower).
+Timing: one warm-up detection per setup, then --runs detections per cloud; the median per stage
+(preprocess, candidates, images, scoring; wall-clock seconds) and of the total per cloud, then
+the median over the clouds. "cpu" is the process CPU time of a detection: less sensitive to
+other jobs on a shared machine, and above the wall time when several threads work. "cores" is
+the mean cpu / wall: a setup with 2 threads that shows ~1 core did not get a second core (other
+jobs). The load average is printed: compare timings only at similar load.
+With --compare float32 (default) each cloud is also detected once with a float32 CNN, and the
+output says how many of the top-5 hands (and the top-1) are the same.
+Writes OUT.md and OUT.csv (one row per cloud and setup).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import dataclasses
 import os
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from grasping.detector import DetectorConfig
+    from grasping.grasp import Grasp
+
+STAGES = ("preprocess", "candidates", "images", "scoring")
+
+
+def _setup(text: str) -> tuple[int, int]:
+    threads, _, workers = text.partition("x")
+    try:
+        t, w = int(threads), int(workers)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"setup must be THREADSxWORKERS, e.g. 1x2: {text!r}"
+        ) from None
+    if t < 1 or w < 1:
+        raise argparse.ArgumentTypeError(f"threads and workers must be at least 1: {text!r}")
+    return t, w
 
 
 def _parse() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, nargs="+", default=[100, 500, 1000])
-    parser.add_argument("--runs", type=int, default=5)
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--box", type=float, nargs=3, default=[0.06, 0.06, 0.12])
-    parser.add_argument("--channels", type=int, choices=[15, 3], default=15)
-    parser.add_argument("--ycb", default=None, help="YCB object folder, e.g. 006_mustard_bottle")
+    parser.add_argument("--poses", type=int, default=1, help="poses 0..K-1 of each object")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--objects", default="all", help="catalogue selector (all: the ten)")
+    parser.add_argument("--samples", type=int, default=500)
+    parser.add_argument(
+        "--setups",
+        type=_setup,
+        nargs="+",
+        default=[(1, 1), (1, 2)],
+        help="torch threads x workers, e.g. 1x1 2x1 1x2",
+    )
+    parser.add_argument("--image-batch", type=int, default=None, help="default: the config's")
+    parser.add_argument("--dtype", choices=("auto", "float32", "bfloat16"), default="auto")
+    parser.add_argument("--runs", type=int, default=3, help="timed detections per cloud")
+    parser.add_argument("--compare", choices=("float32", "none"), default="float32")
+    parser.add_argument("--out", type=Path, default=Path("results/detection_bench"))
     return parser.parse_args()
 
 
-def _ycb_view(name: str, camera, n_samples: int = 30_000):
-    """Points (N, 3) of a YCB mesh resting on z = 0 at the origin, faces seen from camera."""
-    import numpy as np
-    import trimesh
+def _clouds(selector: str, poses: int, seed: int) -> list[tuple[str, int, np.ndarray, np.ndarray]]:
+    """(object name, pose, points_world (N, 3), camera_pos_world (3,)) of every non-empty cloud."""
+    from assets.ycb.build import build_object
+    from benchmark.capture import World, WorldConfig, resolve_objects
 
-    root = Path(os.environ.get("YCB_ROOT", Path(__file__).resolve().parents[2] / "shared/ycb"))
-    folder = root / name
-    mesh_path = folder / "google_16k/textured.obj"
-    if not mesh_path.is_file():
-        mesh_path = folder / "tsdf/nontextured.obj"
-    mesh = trimesh.load(mesh_path, force="mesh")
-    mesh.apply_translation([-mesh.centroid[0], -mesh.centroid[1], -mesh.bounds[0, 2]])
-    points, faces = trimesh.sample.sample_surface(mesh, n_samples, seed=0)
-    facing = np.einsum("ij,ij->i", mesh.face_normals[faces], camera - points) > 0
-    return points[facing]
+    out = []
+    for spec in resolve_objects(selector):
+        with World(build_object(spec), WorldConfig()) as world:
+            for pose in range(poses):
+                snap = world.snapshot(pose, seed)
+                cloud = snap.perception.object_cloud
+                if len(cloud.points_world) == 0:
+                    print(f"{spec.name} pose {pose}: skipped, {snap.message}", flush=True)
+                    continue
+                out.append((spec.name, pose, cloud.points_world, cloud.camera_pos_world))
+    return out
+
+
+def _hand(g: Grasp) -> tuple:
+    """A hashable identity of a grasp's hand (pose and width, not its score)."""
+    return (*g.position_world.round(9), *g.rotation_world.ravel().round(9), round(g.width_m, 9))
+
+
+def _agreement(grasps: list[Grasp], reference: list[Grasp]) -> tuple[int, bool]:
+    """(how many of the top 5 hands are also in reference's top 5, same top-1)."""
+    top, ref = [_hand(g) for g in grasps[:5]], [_hand(g) for g in reference[:5]]
+    return len(set(top) & set(ref)), bool(top and ref and top[0] == ref[0])
 
 
 def main() -> None:
     args = _parse()
     # Thread limits must be set before numpy / torch load their thread pools.
+    max_threads = max(t for t, _ in args.setups)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(args.threads)
+        os.environ[var] = str(max_threads)
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     import numpy as np
     import torch
 
-    from grasping.classifier import LeNet
-    from grasping.detector import DetectorConfig, detect
-    from grasping.synthetic import partial_box_cloud
+    from benchmark.methods import detector_config
+    from grasping.detector import detect
 
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(0)
-    camera = np.array([0.45, 0.25, 0.45])
-    box = tuple(args.box)
-    points = _ycb_view(args.ycb, camera) if args.ycb else partial_box_cloud(box, camera)
-    net = LeNet(args.channels).eval()
-    print(
-        f"{args.ycb or f'box {args.box} m'}, {len(points)} points, camera {camera.tolist()}, "
-        f"threads {args.threads}, runs {args.runs}, load avg {os.getloadavg()[0]:.2f}"
-    )
-    columns = ("scorer", "samples", "hands kept", "preprocess", "candidates", "images", "scoring")
-    print("| " + " | ".join((*columns, "total", "cpu")) + " |")
-    print("|---" * (len(columns) + 2) + "|")
-    stages = ("preprocess", "candidates", "images", "scoring")
-    for scorer in ("cnn", "antipodal"):
-        for n in args.samples:
-            cfg = DetectorConfig(num_samples=n, scorer=scorer, channels=args.channels)
-            detect(points, camera, cfg, net)  # warm-up (allocations, torch kernels)
-            runs, cpu = [], []
+    base = dataclasses.replace(detector_config(), num_samples=args.samples, cnn_dtype=args.dtype)
+    if args.image_batch is not None:
+        base = dataclasses.replace(base, image_batch=args.image_batch)
+    if base.scorer != "cnn":
+        raise SystemExit("the shipped LeNet weights are missing: this benchmark times the CNN")
+    t0 = time.perf_counter()
+    clouds = _clouds(args.objects, args.poses, args.seed)
+    print(f"{len(clouds)} clouds in {time.perf_counter() - t0:.0f} s", flush=True)
+    load_start = os.getloadavg()[0]
+    rows = []
+    compare = args.compare == "float32"  # once, in the first setup: it does not depend on it
+    for threads, workers in args.setups:
+        torch.set_num_threads(threads)
+        cfg = dataclasses.replace(base, workers=workers)
+        detect(clouds[0][2], clouds[0][3], cfg)  # warm-up: weights, oneDNN kernels, threads
+        for name, pose, points, camera in clouds:
+            results, cpu = [], []
             for _ in range(args.runs):
                 c0 = time.process_time()
-                runs.append(detect(points, camera, cfg, net))
+                results.append(detect(points, camera, cfg))
                 cpu.append(time.process_time() - c0)
-            med = {s: float(np.median([r.timings[s] for r in runs])) for s in stages}
-            total = float(np.median([sum(r.timings.values()) for r in runs]))
-            kept = runs[0].diagnostics.kept
-            cells = " | ".join(f"{med[s]:.3f} s" for s in stages)
-            print(f"| {scorer} | {n} | {kept} | {cells} | {total:.3f} s | {np.median(cpu):.3f} s |")
+            res = results[0]
+            totals = [sum(r.timings.values()) for r in results]
+            row = {
+                "setup": f"{threads}x{workers}",
+                "object": name,
+                "pose": pose,
+                "points": len(points),
+                "n_candidates": res.diagnostics.kept,
+                **{s: float(np.median([r.timings[s] for r in results])) for s in STAGES},
+                "total_s": float(np.median(totals)),
+                "cpu_s": float(np.median(cpu)),
+                "cores": float(np.sum(cpu) / np.sum(totals)),
+                "best_score": res.grasps[0].score if res.grasps else float("nan"),
+            }
+            if compare:
+                ref = detect(points, camera, dataclasses.replace(cfg, cnn_dtype="float32"))
+                row["float32_total_s"] = sum(ref.timings.values())
+                row["top5_same"], row["top1_same"] = _agreement(res.grasps, ref.grasps)
+            rows.append(row)
+            print(
+                f"{row['setup']} {name} pose {pose}: {row['n_candidates']} candidates, "
+                + ", ".join(f"{s} {row[s]:.3f}" for s in STAGES)
+                + f", total {row['total_s']:.3f} s (cpu {row['cpu_s']:.3f})",
+                flush=True,
+            )
+        compare = False
+    _write(args, rows, base, load_start, os.getloadavg()[0])
+
+
+def _write(
+    args: argparse.Namespace,
+    rows: list[dict],
+    cfg: DetectorConfig,
+    load_start: float,
+    load_end: float,
+) -> None:
+    import numpy as np
+    import torch
+
+    from grasping.classifier import native_bfloat16
+
+    out = args.out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    with open(out.with_suffix(".csv"), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    setups = list(dict.fromkeys(r["setup"] for r in rows))
+    first = [r for r in rows if r["setup"] == setups[0]]
+    counts = [r["n_candidates"] for r in first]
+    effective = cfg.to_dict()["cnn_dtype_effective"]
+    command = "python scripts/bench_detection.py " + " ".join(sys.argv[1:])
+    lines = [
+        "# GPD-like detector timing on the benchmark's partial clouds",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Machine: {os.cpu_count()} cores, load average {load_start:.2f} at the start and "
+        f"{load_end:.2f} at the end (other jobs share the cores: compare at similar load); "
+        f"torch {torch.__version__}, native bfloat16: {native_bfloat16()}.",
+        "",
+        f"Detector: benchmark.methods.detector_config() with num_samples {cfg.num_samples}, "
+        f"shipped LeNet, cnn_dtype {cfg.cnn_dtype} (ran as {effective}), image_batch "
+        f"{cfg.image_batch}. {len(first)} clouds (poses 0..{args.poses - 1}, seed {args.seed}), "
+        f"{args.runs} timed runs each after one warm-up per setup.",
+        "",
+        f"Candidates per cloud: median {np.median(counts):.0f}, min {min(counts)}, "
+        f"max {max(counts)}.",
+        "",
+        "Median over clouds of the per-cloud median wall-clock seconds (setup = torch threads x "
+        "workers; cores = cpu / wall):",
+        "",
+        "| setup | preprocess | candidates | images | scoring | total | cpu | cores | <= 0.5 s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    keys = (*STAGES, "total_s", "cpu_s", "cores")
+    for setup in setups:
+        mine = [r for r in rows if r["setup"] == setup]
+        med = {k: float(np.median([r[k] for r in mine])) for k in keys}
+        verdict = "yes" if med["total_s"] <= 0.5 else "no"
+        cells = " | ".join(f"{med[k]:.3f}" if k != "cores" else f"{med[k]:.2f}" for k in keys)
+        lines.append(f"| {setup} | {cells} | {verdict} |")
+    lines.append("")
+    if "top5_same" in first[0]:
+        top5 = [r["top5_same"] for r in first]
+        top1 = sum(r["top1_same"] for r in first)
+        ref = float(np.median([r["float32_total_s"] for r in first]))
+        lines += [
+            f"Against a float32 CNN (setup {setups[0]}, one run per cloud, median total "
+            f"{ref:.3f} s): the top-1 hand is the same on {top1} / {len(first)} clouds; "
+            f"{sum(top5)} / {5 * len(first)} of the top-5 hands are the same (per cloud: {top5}).",
+            "",
+        ]
+    header = ["object", "pose", "points", "n_candidates"]
+    lines += [
+        "Per cloud: total seconds per setup.",
+        "",
+        "| " + " | ".join(header + setups) + " |",
+        "|---" * (len(header) + len(setups)) + "|",
+    ]
+    for r in first:
+        totals = [
+            f"{x['total_s']:.3f}"
+            for x in rows
+            if (x["object"], x["pose"]) == (r["object"], r["pose"])
+        ]
+        lines.append("| " + " | ".join([str(r[k]) for k in header] + totals) + " |")
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {out.with_suffix('.md')} and .csv")
 
 
 if __name__ == "__main__":

@@ -67,7 +67,7 @@ def test_complete_without_checkpoint_says_what_to_do(tmp_path, monkeypatch, caps
     )
     assert code == 2
     err = capsys.readouterr().err
-    assert "checkpoint" in err and "completion_train.py" in err
+    assert "checkpoint" in err and "bench completion train" in err
     assert not (tmp_path / "x").exists()
 
 

@@ -1,11 +1,13 @@
-"""Batched GPD grasp images: shape, range, determinism, batch independence, occlusion."""
+"""Batched GPD grasp images: shape, range, determinism, batch independence, occlusion, values
+against a per-candidate reference, the sparse form."""
 
 import numpy as np
 import pytest
+import torch
 
 from grasping.candidates import CandidateSettings, HandCandidates, generate_candidates
 from grasping.hand import HandGeometry
-from grasping.images import ImageGeometry, OcclusionMap, grasp_images
+from grasping.images import ImageGeometry, OcclusionMap, grasp_images, sparse_grasp_images
 from grasping.preprocess import Cloud, preprocess
 from grasping.synthetic import partial_box_cloud
 
@@ -84,3 +86,54 @@ def test_15_channels_need_an_rng(setup):
     cloud, cands, occ = setup
     with pytest.raises(ValueError, match="rng"):
         grasp_images(cloud, cands, occ, 15)
+
+
+def _reference_images(cloud, cands, occ, geo, rng) -> np.ndarray:
+    """GPD's 15-channel images (C, 15, size, size), one candidate and one pixel at a time."""
+    size, lo, hi = geo.size, geo.lo, geo.lo + geo.extent
+    probes = lo + rng.random((geo.occlusion_probes, 3)) * geo.extent
+    out = np.zeros((len(cands), 15, size, size), dtype=np.float32)
+    for c in range(len(cands)):
+        frame = np.broadcast_to(cands.frames_world[c], (len(cloud), 3, 3))
+        uvw = np.einsum("mj,mjk->mk", cloud.points_world - cands.base_world[c], frame)
+        inside = np.all((uvw >= lo) & (uvw <= hi), axis=1)
+        unit = np.clip((uvw[inside] - lo) / geo.extent, 0, 1)
+        cell = np.minimum((unit * size).astype(int), size - 1)
+        normals = np.einsum("mj,mjk->mk", cloud.normals_world[inside], frame[: inside.sum()])
+        hidden = occ.occluded_in_hands(
+            cands.base_world[c : c + 1], cands.frames_world[c : c + 1], probes
+        )[0]
+        probe_cell = np.minimum(((probes - lo) / geo.extent * size).astype(int), size - 1)
+        for p, (r, k, d) in enumerate(((0, 1, 2), (2, 1, 0), (0, 2, 1))):
+            for row, col in set(zip(cell[:, r], cell[:, k], strict=True)):
+                here = (cell[:, r] == row) & (cell[:, k] == col)
+                out[c, 5 * p : 5 * p + 3, row, col] = (normals[here].mean(axis=0) + 1) / 2
+                out[c, 5 * p + 3, row, col] = (1 - unit[here, d]).max()
+            for row, col in set(zip(probe_cell[:, r], probe_cell[:, k], strict=True)):
+                here = (probe_cell[:, r] == row) & (probe_cell[:, k] == col)
+                out[c, 5 * p + 4, row, col] = hidden[here].mean()
+    return out
+
+
+def test_values_equal_a_per_candidate_reference_and_memory_is_pixel_major(setup):
+    cloud, cands, occ = setup
+    part = _subset(cands, 6)
+    img = grasp_images(cloud, part, occ, 15, rng=np.random.default_rng(3))
+    ref = _reference_images(cloud, part, occ, ImageGeometry(), np.random.default_rng(3))
+    np.testing.assert_allclose(img, ref, rtol=1e-6, atol=1e-7)
+    assert np.array_equal(img[:, 4::5] > 0, ref[:, 4::5] > 0)  # the same occluded pixels
+    assert img.transpose(0, 2, 3, 1).flags.c_contiguous  # (C, 60, 60, 15) memory
+    assert torch.from_numpy(img).is_contiguous(memory_format=torch.channels_last)
+
+
+def test_sparse_images_list_each_nonzero_once(setup):
+    cloud, cands, occ = setup
+    sparse = sparse_grasp_images(cloud, cands, occ, 15, rng=np.random.default_rng(5))
+    dense = sparse.dense()
+    listed = np.zeros(dense.transpose(0, 2, 3, 1).shape, dtype=int).reshape(-1, 15)
+    for part in sparse.parts:
+        assert part.values.dtype == np.float32 and len(np.unique(part.pixel)) == len(part.pixel)
+        listed[part.pixel, part.channel : part.channel + part.values.shape[1]] += 1
+    assert listed.max() == 1
+    unlisted = listed.reshape(dense.transpose(0, 2, 3, 1).shape).transpose(0, 3, 1, 2) == 0
+    assert not dense[unlisted].any()
