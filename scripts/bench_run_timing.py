@@ -7,7 +7,8 @@ Runs `bench run` (the library call behind it) into a FRESH folder DIR, so the me
 is a whole run: worker start, imports, World compiles and every trial. The defaults are the full
 default table, 10 objects x 10 poses x 2 methods = 200 trials (target <= 10 minutes on 2 cores).
 Per-stage times are the trials' own wall clocks (t_* columns of trials.csv): medians per trial
-and the sum over the run; settle + perception run once per pose and are shared by its methods.
+(completion: over the trials of methods with a completer) and the sum over the run; settle +
+perception run once per pose and are shared by its methods.
 The load average before and after is printed with the numbers: the machine may be shared.
 """
 
@@ -34,6 +35,8 @@ def _stage_table(trials: pd.DataFrame, wall_s: float, workers: int) -> pd.DataFr
     rows = []
     for stage in PER_POSE + PER_TRIAL:
         source = poses if stage in PER_POSE else ok
+        if stage == "t_completion_s":  # only the trials of methods with a completer
+            source = ok[ok["n_points_completed"].astype(str).str.strip() != ""]
         values = source[stage].astype(float)
         rows.append(
             [

@@ -1,0 +1,62 @@
+"""How much of a completion lies where the depth image saw empty space: per object, the share of a
+method's predicted points that free-space carving (completion.visibility) removes.
+
+Usage: python scripts/carve_stats.py --run results/benchmark [--method gpd+completion]
+
+Reads the artefacts `bench run` saves per pose (trials/<object>/<pose>/depth.png, pose.json and
+<method>.predicted.ply; the camera intrinsics are the D430 model's), and applies the carving of
+`gpd+completion+carve` (1 cm tolerance, table plane z = 0) to the method's predicted points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from benchmark.io import read_ply
+from benchmark.scene import SceneConfig
+from benchmark.sensor import CameraIntrinsics, D430Config
+from completion.visibility import CarveSettings, DepthView, seen_free
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run", type=Path, required=True)
+    parser.add_argument("--method", default="gpd+completion")
+    args = parser.parse_args()
+    cfg = D430Config()
+    K = CameraIntrinsics.from_fov(cfg.width, cfg.height, cfg.hfov_deg, cfg.vfov_deg)
+    settings = CarveSettings(plane_z=SceneConfig().table_top_z)
+    print("| object | poses | free space | below table | removed |")
+    print("|---|---|---|---|---|")
+    shares = []
+    for obj_dir in sorted((args.run / "trials").iterdir()):
+        free, below, total, poses = 0, 0, 0, 0
+        for pose_dir in sorted(p for p in obj_dir.iterdir() if p.is_dir()):
+            ply = pose_dir / f"{args.method}.predicted.ply"
+            if not ply.is_file():
+                continue
+            predicted = read_ply(ply)
+            depth_m = np.asarray(Image.open(pose_dir / "depth.png"), dtype=np.float64) / 1000.0
+            T = np.asarray(json.loads((pose_dir / "pose.json").read_text())["T_world_cam"])
+            view = DepthView(depth_m, K.fx, K.fy, K.cx, K.cy, T)
+            is_free = seen_free(predicted, view, settings.tolerance_m)
+            is_below = predicted[:, 2] < settings.plane_z - settings.tolerance_m
+            free += int(is_free.sum())
+            below += int((is_below & ~is_free).sum())
+            total, poses = total + len(predicted), poses + 1
+        if total:
+            shares.append((free + below) / total)
+            print(
+                f"| {obj_dir.name} | {poses} | {100 * free / total:.0f}% | "
+                f"{100 * below / total:.0f}% | {100 * (free + below) / total:.0f}% |"
+            )
+    print(f"\nmedian over objects of the removed share: {100 * np.median(shares):.0f}%")
+
+
+if __name__ == "__main__":
+    main()
