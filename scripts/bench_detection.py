@@ -34,6 +34,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from _threads import limit_threads
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -110,9 +112,7 @@ def main() -> None:
     args = _parse()
     # Thread limits must be set before numpy / torch load their thread pools.
     max_threads = max(t for t, _ in args.setups)
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(max_threads)
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    limit_threads(max_threads)
     import numpy as np
     import torch
 

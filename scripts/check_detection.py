@@ -22,6 +22,8 @@ import os
 import sys
 from pathlib import Path
 
+from _threads import limit_threads
+
 
 def _parse() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -39,9 +41,7 @@ STAGES = ("preprocess", "candidates", "images", "scoring")
 
 def main() -> None:
     args = _parse()
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(args.threads)
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    limit_threads(args.threads)
     import torch
 
     from assets.ycb.build import build_object

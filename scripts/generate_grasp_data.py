@@ -23,9 +23,9 @@ Objects default to benchmark.grasp_data.TRAIN_OBJECTS (train, heldout_views) or 
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 from pathlib import Path
+
+from _threads import limit_threads
 
 
 def main() -> None:
@@ -40,9 +40,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(args.threads)
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    limit_threads(args.threads)
     from benchmark import grasp_data as gd
 
     if args.objects:

@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import sys
 import time
 from pathlib import Path
+
+from _threads import limit_threads
 
 
 def _parse() -> argparse.Namespace:
@@ -68,9 +69,7 @@ def _metrics(scores, labels) -> dict[str, float]:
 
 def main() -> None:
     args = _parse()
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(args.threads)
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    limit_threads(args.threads)
     import numpy as np
     import torch
 
