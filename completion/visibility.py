@@ -56,8 +56,8 @@ class DepthView:
         height, width = np.shape(self.depth_m)
         inside = (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
         measured = np.zeros(len(z))
-        depth = np.nan_to_num(np.asarray(self.depth_m, dtype=np.float64), nan=0.0, posinf=0.0)
-        measured[inside] = depth[v[inside].astype(np.int64), u[inside].astype(np.int64)]
+        seen = np.asarray(self.depth_m)[v[inside].astype(np.int64), u[inside].astype(np.int64)]
+        measured[inside] = np.nan_to_num(seen.astype(np.float64), nan=0.0, posinf=0.0)
         return z, measured
 
 
@@ -81,14 +81,23 @@ class CarveSettings:
     plane_z: float | None = None
 
 
+def carve_masks(
+    points_world: np.ndarray, view: DepthView, settings: CarveSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """(in seen free space, below the support plane): two (N,) bool masks of what carve()
+    removes from points_world (N, 3); the second is all False without settings.plane_z."""
+    free = seen_free(points_world, view, settings.tolerance_m)
+    if settings.plane_z is None:
+        return free, np.zeros_like(free)
+    return free, points_world[:, 2] < settings.plane_z - settings.tolerance_m
+
+
 def carve(result: CompletionResult, view: DepthView, settings: CarveSettings) -> CompletionResult:
     """The completion with its predicted points in seen free space (and below the support plane)
     removed; the observed points are kept as they are."""
     predicted = result.predicted_world
-    drop = seen_free(predicted, view, settings.tolerance_m)
-    if settings.plane_z is not None:
-        drop |= predicted[:, 2] < settings.plane_z - settings.tolerance_m
-    kept = predicted[~drop]
+    free, below = carve_masks(predicted, view, settings)
+    kept = predicted[~(free | below)]
     return CompletionResult(
         merged_world=np.concatenate([kept, result.observed_world]),
         predicted_world=kept,

@@ -20,7 +20,7 @@ from PIL import Image
 from benchmark.io import read_ply
 from benchmark.scene import SceneConfig
 from benchmark.sensor import CameraIntrinsics, D430Config
-from completion.visibility import CarveSettings, DepthView, seen_free
+from completion.visibility import CarveSettings, DepthView, carve_masks
 
 
 def main() -> None:
@@ -44,8 +44,7 @@ def main() -> None:
             depth_m = np.asarray(Image.open(pose_dir / "depth.png"), dtype=np.float64) / 1000.0
             T = np.asarray(json.loads((pose_dir / "pose.json").read_text())["T_world_cam"])
             view = DepthView(depth_m, K.fx, K.fy, K.cx, K.cy, T)
-            is_free = seen_free(predicted, view, settings.tolerance_m)
-            is_below = predicted[:, 2] < settings.plane_z - settings.tolerance_m
+            is_free, is_below = carve_masks(predicted, view, settings)
             free += int(is_free.sum())
             below += int((is_below & ~is_free).sum())
             total, poses = total + len(predicted), poses + 1
