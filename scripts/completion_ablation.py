@@ -21,16 +21,18 @@ a separate, longer run.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
 
 import torch
 
+from completion.api import NetworkCompleter
 from completion.config import CompletionConfig
 from completion.model import CompletionNet
 from completion.pointops import chamfer_distance
-from completion.train import CHECKPOINT, load_checkpoint
+from completion.train import CHECKPOINT
 from completion.train_run import InMemoryPairs, run_training
 
 RUNS = (
@@ -51,13 +53,6 @@ def _mean_l2_x1000(model: CompletionNet, pairs: InMemoryPairs, batch: int = 8) -
         partial, gt = pairs.partial[start : start + batch], pairs.gt[start : start + batch]
         total += float(chamfer_distance(model(partial).dense, gt, "l2").sum())
     return 1000.0 * total / len(pairs)
-
-
-def _load(run_dir: Path) -> CompletionNet:
-    ckpt = load_checkpoint(run_dir / CHECKPOINT)
-    model = CompletionNet(CompletionConfig.from_dict(ckpt["config"]))
-    model.load_state_dict(ckpt["model"])
-    return model
 
 
 def main() -> None:
@@ -86,12 +81,12 @@ def main() -> None:
             norm_mode=norm,
             log=lambda line, tag=f"[{variant} {norm}]": print(tag, line, flush=True),
         )
-        model = _load(run_dir)
+        model = NetworkCompleter.from_checkpoint(run_dir / CHECKPOINT).model
         scores = [_mean_l2_x1000(model, InMemoryPairs(args.eval / s, norm)) for s in SPLITS]
         minutes = (time.perf_counter() - start) / 60.0
         print(f"[{variant} {norm}] L2 CD x1000 {scores} ({minutes:.1f} min)", flush=True)
         rows.append((label, norm, sum(p.numel() for p in model.parameters()), *scores))
-    n_train = sum(len(InMemoryPairs(d)) for d in args.train)
+    n_train = sum(json.loads((d / "manifest.json").read_text())["count"] for d in args.train)
     command = "python scripts/completion_ablation.py " + " ".join(sys.argv[1:])
     lines = [
         "# Completion ablations at the small config (Table II and Table III, short budget)",
