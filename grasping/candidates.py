@@ -76,14 +76,15 @@ class CandidateCounts:
 
 
 def local_frames(
-    cloud: Cloud, sample_index: np.ndarray, radius_m: float
+    cloud: Cloud, sample_index: np.ndarray, radius_m: float, tree: cKDTree | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """GPD's local frame at each sample: (normal, binormal, curvature axis), each (S, 3).
 
     M = sum of n n^T over the normals within radius_m; normal = largest eigenvector (oriented like
     the sample's camera-facing normal), curvature axis = smallest, binormal = axis x normal.
+    tree: a cKDTree of cloud.points_world, when the caller has one.
     """
-    tree = cKDTree(cloud.points_world)
+    tree = cKDTree(cloud.points_world) if tree is None else tree
     query, index = ball_pairs(tree, cloud.points_world[sample_index], radius_m)
     n = cloud.normals_world[index]
     outer = (n[:, :, None] * n[:, None, :]).reshape(-1, 9)
@@ -155,6 +156,11 @@ class _SearchGeometry:
         return cls(d0, num_deepen, offsets, u_min, u_max, reach_plane)
 
 
+def draw_samples(n_points: int, num_samples: int, rng: np.random.Generator) -> np.ndarray:
+    """GPD's samples: min(num_samples, n_points) distinct cloud indices, sorted."""
+    return np.sort(rng.choice(n_points, size=min(num_samples, n_points), replace=False))
+
+
 def generate_candidates(
     cloud: Cloud,
     hand: HandGeometry,
@@ -162,14 +168,30 @@ def generate_candidates(
     rng: np.random.Generator,
 ) -> tuple[HandCandidates, CandidateCounts]:
     """Sample the cloud and return the collision-free GPD hands with their counts."""
+    if len(cloud) < settings.min_points:
+        return HandCandidates.empty(), CandidateCounts()
+    sample_index = draw_samples(len(cloud), settings.num_samples, rng)
+    return candidates_at(cloud, sample_index, hand, settings)
+
+
+def candidates_at(
+    cloud: Cloud,
+    sample_index: np.ndarray,
+    hand: HandGeometry,
+    settings: CandidateSettings,
+    tree: cKDTree | None = None,
+) -> tuple[HandCandidates, CandidateCounts]:
+    """The collision-free GPD hands at the given samples (sorted cloud indices), ordered by sample
+    then orientation, with their counts. Each sample's hands depend on that sample alone, so the
+    samples may be split into chunks (processed in any order) and the results concatenated.
+    tree: a cKDTree of cloud.points_world, when the caller has one.
+    """
     counts = CandidateCounts()
-    n_points = len(cloud)
-    if n_points < settings.min_points:
-        return HandCandidates.empty(), counts
     geo = _SearchGeometry.build(hand, settings)
-    n_samples = min(settings.num_samples, n_points)
-    sample_index = np.sort(rng.choice(n_points, size=n_samples, replace=False))
-    normal, binormal, curv_axis = local_frames(cloud, sample_index, settings.frame_radius_m)
+    n_samples = len(sample_index)
+    if n_samples == 0:
+        return HandCandidates.empty(), counts
+    normal, binormal, curv_axis = local_frames(cloud, sample_index, settings.frame_radius_m, tree)
     centres = cloud.points_world[sample_index]
     # Rotations about the curvature axis keep the hand axis fixed: axis = -curvature axis.
     hand_axis = -curv_axis

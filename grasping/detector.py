@@ -4,18 +4,20 @@ from __future__ import annotations
 
 import functools
 import time
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Literal, Protocol
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from grasping.antipodal import antipodal_scores
 from grasping.candidates import (
     CandidateCounts,
     CandidateSettings,
     HandCandidates,
-    generate_candidates,
+    candidates_at,
+    draw_samples,
 )
 from grasping.classifier import (
     CNN_DTYPES,
@@ -29,6 +31,7 @@ from grasping.grasp import Grasp, from_gpd_hand
 from grasping.hand import HandGeometry
 from grasping.images import ImageGeometry, OcclusionMap, SparseGraspImages, sparse_grasp_images
 from grasping.preprocess import Cloud, preprocess
+from grasping.workers import run_tasks
 
 
 class Detector(Protocol):
@@ -56,10 +59,11 @@ class DetectorConfig:
         has AMX / AVX512-BF16; on the benchmark clouds margins differ from float32 by 0.008
         median, 0.05 at most, on a +-25 scale), "float32", or "auto" (bfloat16 exactly where
         native, grasping.classifier.native_bfloat16). FC2 and the margins are float32 always.
-    workers: threads that build and score image batches concurrently (numpy and torch release
-        the GIL). Each runs torch at the process's torch.get_num_threads(), so keep workers x
-        torch threads <= cores: on 2 cores, workers=2 with torch.set_num_threads(1). Results do
-        not depend on it.
+    workers: processes that search and score the hands (grasping.workers; numpy holds the GIL,
+        so threads would not help): the samples are split into chunks, each searched and scored
+        by one worker. Each runs torch at the caller's torch.get_num_threads(), so keep workers x
+        torch threads <= cores: on 2 cores, workers=2 with torch.set_num_threads(1). The first
+        call starts the pool (~2 s); it is kept for later calls. Results do not depend on it.
     """
 
     num_samples: int = 500
@@ -131,8 +135,9 @@ class DetectionDiagnostics(CandidateCounts):
 @dataclass
 class DetectionResult:
     """Grasps best first (at most num_selected), diagnostics, and wall-clock seconds per stage
-    (preprocess, candidates, images, scoring). With cfg.workers > 1 images and scoring overlap:
-    their seconds are shares of the overlapped time, in proportion to each one's busy time."""
+    (preprocess, candidates, images, scoring). The last three are shares of the wall time of the
+    search-and-score section, in proportion to each one's busy time (with cfg.workers > 1 they
+    run concurrently, in several processes), so that they add up to the wall time."""
 
     grasps: list[Grasp]
     diagnostics: DetectionDiagnostics
@@ -188,59 +193,139 @@ def candidate_sparse_images(
     )
 
 
-def _scores(
+# A batch scorer: hands -> (scores (C,), seconds making images, seconds scoring).
+BatchScorer = Callable[[HandCandidates], tuple[np.ndarray, float, float]]
+
+
+def _batch_scorer(
     cloud: Cloud,
-    cands: HandCandidates,
+    camera_pos_world: np.ndarray,
+    cfg: DetectorConfig,
+    hand: HandGeometry,
+    classifier: LeNet | None,
+) -> BatchScorer:
+    """The scorer of one batch of hands: GPD's images + the LeNet's margins, or the antipodal
+    score. Each hand's score depends on that hand alone (CNN batches are padded to exactly
+    cfg.image_batch images), so any split into batches gives the same scores."""
+    if cfg.scorer == "antipodal":
+
+        def antipodal(cands: HandCandidates) -> tuple[np.ndarray, float, float]:
+            t0 = time.perf_counter()
+            scores = antipodal_scores(cloud.points_world, cloud.normals_world, cands, hand)
+            return scores, 0.0, time.perf_counter() - t0
+
+        return antipodal
+    assert classifier is not None
+    occlusion = OcclusionMap(cloud.points_world, camera_pos_world, cfg.voxel_m)
+    scorer = cached_scorer(classifier, cfg.cnn_dtype)
+
+    def cnn(cands: HandCandidates) -> tuple[np.ndarray, float, float]:
+        t0 = time.perf_counter()
+        images = candidate_sparse_images(cloud, cands, occlusion, cfg)
+        t1 = time.perf_counter()
+        scores = scorer.sparse_margins(images, cfg.image_batch).double().numpy()
+        return scores, t1 - t0, time.perf_counter() - t1
+
+    return cnn
+
+
+@dataclass(frozen=True)
+class _ChunkJob:
+    """The hands of some samples to search and score (what a worker process receives)."""
+
+    cloud: Cloud
+    camera_pos_world: np.ndarray
+    sample_index: np.ndarray
+    cfg: DetectorConfig
+    hand: HandGeometry
+
+
+@dataclass(frozen=True)
+class _ChunkResult:
+    cands: HandCandidates
+    counts: CandidateCounts
+    scores: np.ndarray
+    busy: dict[str, float]  # seconds spent per stage (candidates, images, scoring)
+
+
+def _search_and_score_chunk(job: _ChunkJob, classifier: LeNet | None) -> _ChunkResult:
+    """Search the hands of job's samples and score them in batches of cfg.image_batch."""
+    t0 = time.perf_counter()
+    tree = cKDTree(job.cloud.points_world)
+    settings = job.cfg.candidate_settings()
+    cands, counts = candidates_at(job.cloud, job.sample_index, job.hand, settings, tree)
+    t1 = time.perf_counter()
+    score_batch = _batch_scorer(job.cloud, job.camera_pos_world, job.cfg, job.hand, classifier)
+    busy = {"candidates": t1 - t0, "images": time.perf_counter() - t1, "scoring": 0.0}
+    scores = []
+    for start in range(0, len(cands), job.cfg.image_batch):
+        part, seconds_images, seconds_scoring = score_batch(
+            subset(cands, slice(start, start + job.cfg.image_batch))
+        )
+        scores.append(part)
+        busy["images"] += seconds_images
+        busy["scoring"] += seconds_scoring
+    return _ChunkResult(cands, counts, np.concatenate(scores) if scores else np.zeros(0), busy)
+
+
+def _search_and_score(
+    cloud: Cloud,
     camera_pos_world: np.ndarray,
     cfg: DetectorConfig,
     hand: HandGeometry,
     classifier: LeNet | None,
     timings: dict[str, float],
-) -> np.ndarray:
-    if cfg.scorer == "antipodal":
-        t0 = time.perf_counter()
-        scores = antipodal_scores(cloud.points_world, cloud.normals_world, cands, hand)
-        timings["scoring"] = time.perf_counter() - t0
-        return scores
-    assert classifier is not None
-    return _cnn_scores(cloud, cands, camera_pos_world, cfg, classifier, timings)
+) -> tuple[HandCandidates, CandidateCounts, np.ndarray]:
+    """Search the hands at cfg.num_samples samples and score them: (hands ordered by sample then
+    orientation, counts, scores). Adds candidates / images / scoring seconds to timings.
 
-
-def _cnn_scores(
-    cloud: Cloud,
-    cands: HandCandidates,
-    camera_pos_world: np.ndarray,
-    cfg: DetectorConfig,
-    classifier: LeNet,
-    timings: dict[str, float],
-) -> np.ndarray:
-    t0 = time.perf_counter()
-    occlusion = OcclusionMap(cloud.points_world, camera_pos_world, cfg.voxel_m)
-    t1 = time.perf_counter()
-    scorer = cached_scorer(classifier, cfg.cnn_dtype)
-    t2 = time.perf_counter()
-
-    def score_batch(start: int) -> tuple[np.ndarray, float, float]:
-        part = subset(cands, slice(start, start + cfg.image_batch))
-        t0 = time.perf_counter()
-        images = candidate_sparse_images(cloud, part, occlusion, cfg)
-        t1 = time.perf_counter()
-        scores = scorer.sparse_margins(images, cfg.image_batch).double().numpy()
-        return scores, t1 - t0, time.perf_counter() - t1
-
-    starts = range(0, len(cands), cfg.image_batch)
+    With cfg.workers > 1 the samples are dealt out to the worker processes (grasping.workers)
+    like cards, so each gets a similar share of the work, and the hands are put back in sample
+    order: a sample's hands and a hand's score depend on nothing else, so the output does not
+    depend on cfg.workers.
+    """
+    settings = cfg.candidate_settings()
+    if len(cloud) < settings.min_points:
+        return HandCandidates.empty(), CandidateCounts(), np.zeros(0)
+    start = time.perf_counter()
+    samples = draw_samples(len(cloud), settings.num_samples, _candidate_rng(cfg))
+    n_chunks = min(len(samples), cfg.workers)
+    jobs = [
+        _ChunkJob(cloud, camera_pos_world, samples[k::n_chunks], cfg, hand) for k in range(n_chunks)
+    ]
     if cfg.workers == 1:
-        done = [score_batch(start) for start in starts]
+        done = [_search_and_score_chunk(jobs[0], classifier)]
     else:
-        with ThreadPoolExecutor(cfg.workers) as pool:
-            done = list(pool.map(score_batch, starts))
-    # With several workers, building and scoring overlap: split the stage's wall time between
-    # them in proportion to their busy times, so that the timings still add up to the wall time.
-    busy_images, busy_scoring = sum(d[1] for d in done), sum(d[2] for d in done)
-    share = (time.perf_counter() - t2) / max(busy_images + busy_scoring, 1e-12)
-    timings["images"] = t1 - t0 + busy_images * share
-    timings["scoring"] = t2 - t1 + busy_scoring * share
-    return np.concatenate([d[0] for d in done])
+        done = run_tasks(_search_and_score_chunk, jobs, cfg.workers, classifier)
+    counts = CandidateCounts()
+    for d in done:
+        counts = _add_counts(counts, d.counts)
+    # Split the wall time between the stages in proportion to their busy times.
+    busy = {stage: sum(d.busy[stage] for d in done) for stage in done[0].busy}
+    share = (time.perf_counter() - start) / max(sum(busy.values()), 1e-12)
+    for stage, seconds in busy.items():
+        timings[stage] = timings.get(stage, 0.0) + seconds * share
+    cands, scores = concat([d.cands for d in done]), np.concatenate([d.scores for d in done])
+    order = np.argsort(cands.sample_index, kind="stable")  # keeps each sample's orientation order
+    return subset(cands, order), counts, scores[order]
+
+
+def _add_counts(a: CandidateCounts, b: CandidateCounts) -> CandidateCounts:
+    return CandidateCounts(**{k: v + getattr(b, k) for k, v in asdict(a).items()})
+
+
+def concat(parts: list[HandCandidates]) -> HandCandidates:
+    """The hands of parts, one after the other."""
+    if not parts:
+        return HandCandidates.empty()
+    if len(parts) == 1:
+        return parts[0]
+    return HandCandidates(
+        np.concatenate([p.base_world for p in parts]),
+        np.concatenate([p.frames_world for p in parts]),
+        np.concatenate([p.width_m for p in parts]),
+        np.concatenate([p.sample_index for p in parts]),
+    )
 
 
 def subset(cands: HandCandidates, index: slice | np.ndarray) -> HandCandidates:
@@ -258,6 +343,31 @@ def _shipped_classifier() -> LeNet:
     return default_classifier()
 
 
+def _candidate_rng(cfg: DetectorConfig) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(2)[0])
+
+
+def _preprocess(
+    points_world: np.ndarray,
+    camera_pos_world: np.ndarray,
+    cfg: DetectorConfig,
+    timings: dict[str, float],
+) -> tuple[Cloud, DetectionDiagnostics]:
+    points = np.asarray(points_world, dtype=float)
+    diag = DetectionDiagnostics(points_in=len(points))
+    t0 = time.perf_counter()
+    workspace = None if cfg.workspace is None else np.asarray(cfg.workspace, dtype=float)
+    cloud = preprocess(points, camera_pos_world, workspace, cfg.voxel_m, cfg.normal_radius_m)
+    timings["preprocess"] = time.perf_counter() - t0
+    diag.points_after_preprocess = len(cloud)
+    return cloud, diag
+
+
+def _set_counts(diag: DetectionDiagnostics, counts: CandidateCounts) -> None:
+    for name in asdict(CandidateCounts()):
+        setattr(diag, name, getattr(counts, name))
+
+
 def propose(
     points_world: np.ndarray,
     camera_pos_world: np.ndarray,
@@ -266,21 +376,18 @@ def propose(
     timings: dict[str, float] | None = None,
 ) -> tuple[Cloud, HandCandidates, DetectionDiagnostics]:
     """detect()'s first two stages: preprocess the world cloud (N, 3) and generate the
-    collision-free hands. Adds "preprocess" and "candidates" seconds to timings when given."""
+    collision-free hands (the same hands, in the same order, as detect() scores). Adds
+    "preprocess" and "candidates" seconds to timings when given."""
     timings = {} if timings is None else timings
-    points = np.asarray(points_world, dtype=float)
-    diag = DetectionDiagnostics(points_in=len(points))
+    cloud, diag = _preprocess(points_world, camera_pos_world, cfg, timings)
     t0 = time.perf_counter()
-    workspace = None if cfg.workspace is None else np.asarray(cfg.workspace, dtype=float)
-    cloud = preprocess(points, camera_pos_world, workspace, cfg.voxel_m, cfg.normal_radius_m)
-    timings["preprocess"] = time.perf_counter() - t0
-    diag.points_after_preprocess = len(cloud)
-    t0 = time.perf_counter()
-    cand_rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(2)[0])
-    cands, counts = generate_candidates(cloud, hand, cfg.candidate_settings(), cand_rng)
+    settings = cfg.candidate_settings()
+    cands, counts = HandCandidates.empty(), CandidateCounts()
+    if len(cloud) >= settings.min_points:
+        samples = draw_samples(len(cloud), settings.num_samples, _candidate_rng(cfg))
+        cands, counts = candidates_at(cloud, samples, hand, settings)
     timings["candidates"] = time.perf_counter() - t0
-    for name in asdict(CandidateCounts()):
-        setattr(diag, name, getattr(counts, name))
+    _set_counts(diag, counts)
     return cloud, cands, diag
 
 
@@ -294,7 +401,7 @@ def detect(
     """Detect grasps on a world-frame cloud (N, 3) seen from camera_pos_world (3,).
 
     Returns at most cfg.num_selected grasps, best first; an empty list comes with
-    diagnostics.reason. Deterministic for a given cfg.seed.
+    diagnostics.reason. Deterministic for a given cfg.seed, whatever cfg.workers.
     """
     if cfg.scorer == "cnn" and classifier is None:
         if cfg.channels != 15:
@@ -312,14 +419,13 @@ def detect(
         )
     hand = hand or HandGeometry.robotiq_2f85()
     timings = {"preprocess": 0.0, "candidates": 0.0, "images": 0.0, "scoring": 0.0}
-    cloud, cands, diag = propose(points_world, camera_pos_world, cfg, hand, timings)
+    cloud, diag = _preprocess(points_world, camera_pos_world, cfg, timings)
+    camera = np.asarray(camera_pos_world, float)
+    cands, counts, scores = _search_and_score(cloud, camera, cfg, hand, classifier, timings)
+    _set_counts(diag, counts)
     if len(cands) == 0:
         diag.reason = _no_grasp_reason(diag, cfg, hand)
         return DetectionResult([], diag, timings)
-
-    scores = _scores(
-        cloud, cands, np.asarray(camera_pos_world, float), cfg, hand, classifier, timings
-    )
     best = np.argsort(-scores, kind="stable")[: cfg.num_selected]
     grasps = [
         from_gpd_hand(

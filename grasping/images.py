@@ -16,11 +16,13 @@ densifies straight into its own layout and dtype); grasp_images the dense float3
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from grasping.candidates import HandCandidates, points_in_hand_box
+from grasping.neighbours import in_frames
 from grasping.preprocess import Cloud
 
 # (row axis, col axis, depth axis) in hand coordinates (0 approach, 1 binormal, 2 axis).
@@ -177,7 +179,8 @@ def sparse_grasp_images(
         cloud.points_world, cands, geometry.lo, geometry.lo + geometry.extent
     )
     cell, unit = _pixels(uvw, geometry)
-    normals = np.einsum("mj,mjk->mk", cloud.normals_world[index], cands.frames_world[cand])
+    counts = np.bincount(cand, minlength=len(cands))
+    normals = in_frames(np.take(cloud.normals_world.T, index, axis=1), cands.frames_world, counts).T
     if channels == 3:
         part = _surface_pixels(cand, cell, unit, normals, _PROJECTIONS[0], geometry.size)
         values = part.values[:, :3]
@@ -207,10 +210,13 @@ def _surface_pixels(
     key = (cand * size + cell[:, r_ax]) * size + cell[:, c_ax]
     order = np.argsort(key)
     sorted_key = key[order]
-    first = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
+    new_pixel = np.empty(len(key), dtype=bool)
+    new_pixel[:1] = True
+    np.not_equal(sorted_key[1:], sorted_key[:-1], out=new_pixel[1:])
+    first = np.flatnonzero(new_pixel)
     inv = np.empty(len(key), dtype=np.int64)
-    inv[order] = np.cumsum(np.r_[False, sorted_key[1:] != sorted_key[:-1]])
-    count = np.diff(np.r_[first, len(key)])
+    inv[order] = np.cumsum(new_pixel) - 1
+    count = np.diff(first, append=len(key))
     values = np.empty((len(first), 4), dtype=np.float32)
     for k in range(3):
         # bincount adds in point order, so a pixel's mean does not depend on the other candidates.
@@ -232,22 +238,14 @@ def _occlusion_pixels(
     The probes are the same hand-frame points for every candidate, so each projection has the same
     few hundred probe pixels in every image: values (C * U, 1) over those U pixels per candidate.
     """
-    n_c, size = len(cands), geo.size
     probes = geo.lo + rng.random((geo.occlusion_probes, 3)) * geo.extent  # hand frame
-    hidden_c, hidden_j = np.nonzero(
-        occlusion.occluded_in_hands(cands.base_world, cands.frames_world, probes)
-    )
-    cell, _ = _pixels(probes, geo)
-    first_pixel = (np.arange(n_c) * (size * size))[:, None]
+    hidden = occlusion.occluded_in_hands(cands.base_world, cands.frames_world, probes)
+    first_pixel = (np.arange(len(cands)) * (geo.size * geo.size))[:, None]
     parts = []
-    for p, (r_ax, c_ax, _) in enumerate(_PROJECTIONS):
-        pixels, probe_pixel, probe_count = np.unique(
-            cell[:, r_ax] * size + cell[:, c_ax], return_inverse=True, return_counts=True
-        )
-        hidden = np.bincount(
-            hidden_c * len(pixels) + probe_pixel[hidden_j], minlength=n_c * len(pixels)
-        ).reshape(n_c, len(pixels))
-        frac = (hidden / probe_count).astype(np.float32)
+    for p, (pixels, order, starts, probe_count) in enumerate(_probe_pixels(probes.tobytes(), geo)):
+        # Occluded probes per pixel and candidate: the probes sorted by pixel, summed per run.
+        count = np.add.reduceat(hidden[:, order], starts, axis=1, dtype=np.int64)
+        frac = (count / probe_count).astype(np.float32)
         parts.append(
             PixelValues(
                 (first_pixel + pixels).reshape(-1),
@@ -256,3 +254,19 @@ def _occlusion_pixels(
             )
         )
     return parts
+
+
+@functools.lru_cache(maxsize=8)
+def _probe_pixels(probes_bytes: bytes, geo: ImageGeometry) -> list[tuple[np.ndarray, ...]]:
+    """Per projection: the U pixels the probes fall in (sorted), the probes sorted by pixel (P,),
+    where each pixel's run of probes starts (U,) and its probe count (U,). The same for every
+    batch of a detection (the probes come from the seed), so it is computed once."""
+    probes = np.frombuffer(probes_bytes).reshape(-1, 3)
+    cell, _ = _pixels(probes, geo)
+    out = []
+    for r_ax, c_ax, _ in _PROJECTIONS:
+        key = cell[:, r_ax] * geo.size + cell[:, c_ax]
+        order = np.argsort(key, kind="stable")
+        pixels, starts, probe_count = np.unique(key[order], return_index=True, return_counts=True)
+        out.append((pixels, order, starts, probe_count))
+    return out

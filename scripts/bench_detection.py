@@ -8,16 +8,16 @@ Clouds: for each benchmark object (--objects, default the ten) and pose 0..K-1 o
 segmented partial cloud of benchmark.capture.World.snapshot, as the benchmark sees it.
 Detector: the benchmark's own settings (benchmark.methods.detector_config(): the shipped trained
 LeNet, the table plane) with --samples samples and the CNN in --dtype.
-Setups "TxW": T torch threads and W workers (DetectorConfig.workers: image/CNN batches built and
-scored concurrently). 1x1 is how the benchmark's worker processes run; on 2 cores, 2x1 gives the
-CNN both cores, 1x2 overlaps image creation (numpy) with the CNN. Run 2x1 only when no other job
-holds a core: torch's OpenMP threads then wait for each other at every op (~10x slower).
-Timing: one warm-up detection per setup, then --runs detections per cloud; the median per stage
-(preprocess, candidates, images, scoring; wall-clock seconds) and of the total per cloud, then
-the median over the clouds. "cpu" is the process CPU time of a detection: less sensitive to
-other jobs on a shared machine, and above the wall time when several threads work. "cores" is
-the mean cpu / wall: a setup with 2 threads that shows ~1 core did not get a second core (other
-jobs). The load average is printed: compare timings only at similar load.
+Setups "TxW": T torch threads and W worker processes (DetectorConfig.workers: the samples are
+dealt out to W processes that search and score their hands; numpy holds the GIL, so threads
+would not help). 1x1 is how the benchmark's worker processes run; on 2 cores, 1x2 gives the
+detector both cores. The pool of a setup is started by one warm-up detection before timing.
+Timing: the setups take turns on each cloud (for each of --runs rounds, every setup detects
+once), so a slow spell of a shared machine hits them alike; the median per stage (preprocess,
+candidates, images, scoring; wall-clock seconds, shares of the wall time, see
+grasping.detector.DetectionResult) and of the wall time of detect() per cloud, then the median
+over the clouds. "vs first" is the median over clouds of the ratio of a setup's time to the
+first setup's: steadier than the absolute times, which drift by +-30% on a shared machine.
 With --compare float32 (default) each cloud is also detected once with a float32 CNN, and the
 output says how many of the top-5 hands (and the top-1) are the same.
 Writes OUT.md and OUT.csv (one row per cloud and setup).
@@ -128,33 +128,38 @@ def main() -> None:
     clouds = _clouds(args.objects, args.poses, args.seed)
     print(f"{len(clouds)} clouds in {time.perf_counter() - t0:.0f} s", flush=True)
     load_start = os.getloadavg()[0]
-    rows = []
-    compare = args.compare == "float32"  # once, in the first setup: it does not depend on it
-    for threads, workers in args.setups:
+    cfgs = {(t, w): dataclasses.replace(base, workers=w) for t, w in args.setups}
+    for (threads, _), cfg in cfgs.items():
         torch.set_num_threads(threads)
-        cfg = dataclasses.replace(base, workers=workers)
-        detect(clouds[0][2], clouds[0][3], cfg)  # warm-up: weights, oneDNN kernels, threads
-        for name, pose, points, camera in clouds:
-            results, cpu = [], []
-            for _ in range(args.runs):
-                c0 = time.process_time()
-                results.append(detect(points, camera, cfg))
-                cpu.append(time.process_time() - c0)
-            res = results[0]
-            totals = [sum(r.timings.values()) for r in results]
+        detect(clouds[0][2], clouds[0][3], cfg)  # warm-up: weights, oneDNN kernels, the pool
+    rows = []
+    for name, pose, points, camera in clouds:
+        results = {setup: [] for setup in cfgs}
+        walls = {setup: [] for setup in cfgs}
+        for _ in range(args.runs):
+            for (threads, workers), cfg in cfgs.items():
+                torch.set_num_threads(threads)
+                t0 = time.perf_counter()
+                results[threads, workers].append(detect(points, camera, cfg))
+                walls[threads, workers].append(time.perf_counter() - t0)
+        first_setup, first_total = next(iter(cfgs)), None
+        for (threads, workers), mine in results.items():
+            res = mine[0]
+            total = float(np.median(walls[threads, workers]))
+            first_total = total if first_total is None else first_total
             row = {
                 "setup": f"{threads}x{workers}",
                 "object": name,
                 "pose": pose,
                 "points": len(points),
                 "n_candidates": res.diagnostics.kept,
-                **{s: float(np.median([r.timings[s] for r in results])) for s in STAGES},
-                "total_s": float(np.median(totals)),
-                "cpu_s": float(np.median(cpu)),
-                "cores": float(np.sum(cpu) / np.sum(totals)),
+                **{s: float(np.median([r.timings[s] for r in mine])) for s in STAGES},
+                "total_s": total,
+                "vs_first": total / first_total,
                 "best_score": res.grasps[0].score if res.grasps else float("nan"),
+                "same_as_first": _agreement(res.grasps, results[first_setup][0].grasps)[0],
             }
-            if compare:
+            if args.compare == "float32" and (threads, workers) == first_setup:
                 ref = detect(points, camera, dataclasses.replace(cfg, cnn_dtype="float32"))
                 row["float32_total_s"] = sum(ref.timings.values())
                 row["top5_same"], row["top1_same"] = _agreement(res.grasps, ref.grasps)
@@ -162,10 +167,9 @@ def main() -> None:
             print(
                 f"{row['setup']} {name} pose {pose}: {row['n_candidates']} candidates, "
                 + ", ".join(f"{s} {row[s]:.3f}" for s in STAGES)
-                + f", total {row['total_s']:.3f} s (cpu {row['cpu_s']:.3f})",
+                + f", total {row['total_s']:.3f} s",
                 flush=True,
             )
-        compare = False
     _write(args, rows, base, load_start, os.getloadavg()[0])
 
 
@@ -205,25 +209,31 @@ def _write(
         f"Detector: benchmark.methods.detector_config() with num_samples {cfg.num_samples}, "
         f"shipped LeNet, cnn_dtype {cfg.cnn_dtype} (ran as {effective}), image_batch "
         f"{cfg.image_batch}. {len(first)} clouds (poses 0..{args.poses - 1}, seed {args.seed}), "
-        f"{args.runs} timed runs each after one warm-up per setup.",
+        f"{args.runs} timed rounds each (the setups take turns) after one warm-up per setup.",
         "",
         f"Candidates per cloud: median {np.median(counts):.0f}, min {min(counts)}, "
         f"max {max(counts)}.",
         "",
         "Median over clouds of the per-cloud median wall-clock seconds (setup = torch threads x "
-        "workers; cores = cpu / wall):",
+        "worker processes; vs first = median ratio to the first setup on the same cloud):",
         "",
-        "| setup | preprocess | candidates | images | scoring | total | cpu | cores | <= 0.5 s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| setup | preprocess | candidates | images | scoring | total | vs first | <= 0.5 s |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    keys = (*STAGES, "total_s", "cpu_s", "cores")
+    keys = (*STAGES, "total_s", "vs_first")
     for setup in setups:
         mine = [r for r in rows if r["setup"] == setup]
         med = {k: float(np.median([r[k] for r in mine])) for k in keys}
         verdict = "yes" if med["total_s"] <= 0.5 else "no"
-        cells = " | ".join(f"{med[k]:.3f}" if k != "cores" else f"{med[k]:.2f}" for k in keys)
+        cells = " | ".join(f"{med[k]:.3f}" if k != "vs_first" else f"{med[k]:.2f}" for k in keys)
         lines.append(f"| {setup} | {cells} | {verdict} |")
-    lines.append("")
+    same = [r["same_as_first"] for r in rows if r["setup"] != setups[0]]
+    lines += [
+        "",
+        f"Every setup's top-5 hands equal the first setup's: {sum(s == 5 for s in same)} / "
+        f"{len(same)} (cloud, setup) pairs.",
+        "",
+    ]
     if "top5_same" in first[0]:
         top5 = [r["top5_same"] for r in first]
         top1 = sum(r["top1_same"] for r in first)
