@@ -156,9 +156,13 @@ class _SearchGeometry:
         return cls(d0, num_deepen, offsets, u_min, u_max, reach_plane)
 
 
-def draw_samples(n_points: int, num_samples: int, rng: np.random.Generator) -> np.ndarray:
-    """GPD's samples: min(num_samples, n_points) distinct cloud indices, sorted."""
-    return np.sort(rng.choice(n_points, size=min(num_samples, n_points), replace=False))
+def draw_samples(cloud: Cloud, settings: CandidateSettings, rng: np.random.Generator) -> np.ndarray:
+    """GPD's samples: min(num_samples, len(cloud)) distinct cloud indices, sorted; none when the
+    cloud has fewer than settings.min_points points."""
+    if len(cloud) < settings.min_points:
+        return np.zeros(0, np.int64)
+    size = min(settings.num_samples, len(cloud))
+    return np.sort(rng.choice(len(cloud), size=size, replace=False))
 
 
 def generate_candidates(
@@ -168,10 +172,7 @@ def generate_candidates(
     rng: np.random.Generator,
 ) -> tuple[HandCandidates, CandidateCounts]:
     """Sample the cloud and return the collision-free GPD hands with their counts."""
-    if len(cloud) < settings.min_points:
-        return HandCandidates.empty(), CandidateCounts()
-    sample_index = draw_samples(len(cloud), settings.num_samples, rng)
-    return candidates_at(cloud, sample_index, hand, settings)
+    return candidates_at(cloud, draw_samples(cloud, settings, rng), hand, settings)
 
 
 def candidates_at(

@@ -18,6 +18,7 @@ from grasping.candidates import (
     HandCandidates,
     candidates_at,
     draw_samples,
+    generate_candidates,
 )
 from grasping.classifier import (
     CNN_DTYPES,
@@ -284,11 +285,10 @@ def _search_and_score(
     order: a sample's hands and a hand's score depend on nothing else, so the output does not
     depend on cfg.workers.
     """
-    settings = cfg.candidate_settings()
-    if len(cloud) < settings.min_points:
-        return HandCandidates.empty(), CandidateCounts(), np.zeros(0)
     start = time.perf_counter()
-    samples = draw_samples(len(cloud), settings.num_samples, _candidate_rng(cfg))
+    samples = draw_samples(cloud, cfg.candidate_settings(), _candidate_rng(cfg))
+    if len(samples) == 0:
+        return HandCandidates.empty(), CandidateCounts(), np.zeros(0)
     n_chunks = min(len(samples), cfg.workers)
     jobs = [
         _ChunkJob(cloud, camera_pos_world, samples[k::n_chunks], cfg, hand) for k in range(n_chunks)
@@ -381,11 +381,7 @@ def propose(
     timings = {} if timings is None else timings
     cloud, diag = _preprocess(points_world, camera_pos_world, cfg, timings)
     t0 = time.perf_counter()
-    settings = cfg.candidate_settings()
-    cands, counts = HandCandidates.empty(), CandidateCounts()
-    if len(cloud) >= settings.min_points:
-        samples = draw_samples(len(cloud), settings.num_samples, _candidate_rng(cfg))
-        cands, counts = candidates_at(cloud, samples, hand, settings)
+    cands, counts = generate_candidates(cloud, hand, cfg.candidate_settings(), _candidate_rng(cfg))
     timings["candidates"] = time.perf_counter() - t0
     _set_counts(diag, counts)
     return cloud, cands, diag

@@ -60,7 +60,7 @@ def test_box_pairs_equals_a_brute_force_test(cloud, shared_thin_axis):
 
 def test_searching_samples_in_chunks_gives_the_same_hands(cloud):
     settings = CandidateSettings(num_samples=120)
-    samples = draw_samples(len(cloud), settings.num_samples, np.random.default_rng(3))
+    samples = draw_samples(cloud, settings, np.random.default_rng(3))
     whole, counts = candidates_at(cloud, samples, HAND, settings)
     parts = [candidates_at(cloud, samples[k::3], HAND, settings) for k in range(3)]
     dealt = concat([p[0] for p in parts])
