@@ -262,7 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         default=None,
         help="comma-separated methods (default gpd,gpd+completion; built in: gpd, "
-        "gpd+completion, gpd+oracle, gpd+mirror; or entry points of sim3dsgrasp.methods)",
+        "gpd+completion, gpd+completion+carve, gpd+oracle, gpd+oracle-hulls, "
+        "gpd+oracle@<sigma>mm, gpd+mirror; or entry points of sim3dsgrasp.methods)",
     )
     run.add_argument(
         "--method",

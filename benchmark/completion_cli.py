@@ -33,7 +33,19 @@ def add_generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--views-per-object", type=_count, required=True, help="train views")
     parser.add_argument("--holdout-views", type=_count, required=True, help="per training object")
     parser.add_argument("--holdout-model-views", type=_count, required=True, help="per holdout")
-    parser.add_argument("--seed", type=int, required=True)
+    parser.add_argument(
+        "--seed",
+        type=int,
+        required=True,
+        help="pose seed of train (+1 holdout views, +2 models), >= 1000",
+    )
+    parser.add_argument(
+        "--viewpoints",
+        choices=["benchmark", "free"],
+        default="benchmark",
+        help="benchmark: the trial's own wrist view, one per settled pose (default); free: "
+        "cameras on a spherical cap around the object, arm hidden",
+    )
     parser.add_argument("--objects", default=None, help="comma-separated ids (default: all)")
     parser.add_argument(
         "--splits", default="train,holdout_views,holdout_models", help="comma-separated splits"
@@ -46,12 +58,17 @@ def add_generate_arguments(parser: argparse.ArgumentParser) -> None:
 def run_generate(args: argparse.Namespace) -> int:
     """Generate the splits (progress bar over the views unless --quiet); prints the manifest."""
     from assets.ycb.catalog import UnknownObjectError, YcbNotFoundError
-    from benchmark.completion_data import SPLITS, generate
+    from benchmark.completion_data import SPLITS, CompletionDataConfig, generate
+    from benchmark.seeding import check_data_seed
 
     splits = args.splits.split(",")
     unknown = sorted(set(splits) - set(SPLITS))
     if unknown:
         raise CompletionInputError(f"unknown splits {unknown} in --splits: choose from {SPLITS}")
+    try:
+        check_data_seed(args.seed)
+    except ValueError as exc:
+        raise CompletionInputError(f"--seed: {exc}") from None
     try:
         path = generate(
             args.out,
@@ -64,6 +81,7 @@ def run_generate(args: argparse.Namespace) -> int:
             ycb_root=args.ycb_root,
             build_cache=args.cache_dir,
             splits=splits,
+            config=CompletionDataConfig(viewpoints=args.viewpoints),
         )
     except (UnknownObjectError, YcbNotFoundError) as exc:
         raise CompletionInputError(str(exc)) from exc

@@ -9,11 +9,18 @@ One sample = one view of one settled object:
 Both are stored in the WORLD frame (metres), so `completion.dataset.NpzShardDataset` normalises
 each pair at read time (paper: GT with the partial's T_p, S_p; "baseline" for Table III).
 
-Viewpoints. The wrist camera itself is re-posed per view: with the arm's root body moved far below
+Viewpoints (`CompletionDataConfig.viewpoints`):
+- "benchmark": the benchmark's own observation, i.e. exactly what a trial sees: the arm at the
+  observation pose, the wrist camera, object pose k of the pose seed settled by physics, one view
+  per pose (`World.snapshot`, with the trial's noise and segmentation streams).
+- "free": the wrist camera itself is re-posed per view: with the arm's root body moved far below
 the floor (out of every view; restored before the next settle), the camera's pose relative to its
 parent body (`model.cam_pos`, `model.cam_quat`) is set so that it sits on a spherical cap around the
 object (distance, elevation, any azimuth), looking at the object's GT centre with a small jitter and
 roll. The intrinsics, resolution and noise model are the benchmark's D430.
+
+Pose seeds are data seeds (`benchmark.seeding.check_data_seed`, >= 1000), disjoint from every
+benchmark seed, so no training or held-out view shows a benchmark scene.
 
 Splits (folders under `out_dir`, each a `write_shards` dataset plus views.csv):
 - train: `views_per_object` views of every training object, pose seed `seed`;
@@ -41,7 +48,7 @@ from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -56,13 +63,14 @@ from benchmark.capture import World, WorldConfig
 from benchmark.observation import DepthCamera, Observation
 from benchmark.perception import perceive
 from benchmark.scene import object_pose
-from benchmark.seeding import Stage
+from benchmark.seeding import Stage, check_data_seed, trial_rng
 from benchmark.sensor import apply_d430_noise
 from completion.api import sample_input
 from completion.dataset import write_shards
 from completion.evaluate import VIEW_FIELDS, VIEWS_FILE
 
-GENERATOR_VERSION = 1
+# 2: viewpoints "benchmark", data pose seeds (>= 1000) enforced.
+GENERATOR_VERSION = 2
 ROBOT_ROOT_BODY = "base_link"
 # Far below the floor and the solid table: the arm can neither be seen nor touch the object.
 ROBOT_HIDDEN_OFFSET_M = (0.0, 0.0, -20.0)
@@ -114,6 +122,7 @@ class CompletionDataConfig:
     """Everything that defines the generated data (written into the manifest)."""
 
     world: WorldConfig = field(default_factory=WorldConfig)
+    viewpoints: Literal["free", "benchmark"] = "free"
     views: ViewSampling = field(default_factory=ViewSampling)
     n_partial: int = 2048
     n_gt: int = 8192
@@ -226,6 +235,38 @@ class FreeViewRig:
         model.cam_quat[self._cam] = self._cam_quat
 
 
+def _gt_world(
+    world: World, gt_mesh_object: Any, seed: int, pose_index: int, config: CompletionDataConfig
+) -> np.ndarray:
+    """config.n_gt points on the visual mesh in the object's current (settled) pose (world, m)."""
+    T_wo = world.scene.T_world_object
+    rng = view_rng(seed, world.built.spec.id, pose_index, _GT_STREAM)
+    return sample_surface(gt_mesh_object, config.n_gt, rng) @ T_wo[:3, :3].T + T_wo[:3, 3]
+
+
+def _sample(
+    points: np.ndarray,
+    gt_world: np.ndarray,
+    camera_pos_world: np.ndarray,
+    pose_index: int,
+    view_index: int,
+    config: CompletionDataConfig,
+    rng: np.random.Generator,
+) -> ViewSample:
+    """The stored pair of one segmented view: its partial resampled to config.n_partial."""
+    partial = sample_input(points, config.n_partial, config.min_points, rng)
+    gt_dist, _ = cKDTree(gt_world).query(points)
+    return ViewSample(
+        partial.astype(np.float32),
+        gt_world.astype(np.float32),
+        camera_pos_world,
+        pose_index,
+        view_index,
+        len(points),
+        float(np.median(gt_dist)),
+    )
+
+
 def object_views(
     world: World,
     gt_mesh_object: Any,
@@ -234,8 +275,48 @@ def object_views(
     config: CompletionDataConfig,
     skipped: Counter[str],
 ) -> Iterator[ViewSample]:
-    """Up to `n_views` samples of the world's object; views that cannot be used are counted in
-    `skipped` by reason instead (fell off the table, segmentation failed, too few points)."""
+    """Up to `n_views` samples of the world's object from `config.viewpoints`; views that cannot
+    be used are counted in `skipped` by reason instead (fell off the table, segmentation failed,
+    too few points)."""
+    views = benchmark_views if config.viewpoints == "benchmark" else free_views
+    return views(world, gt_mesh_object, n_views, seed, config, skipped)
+
+
+def benchmark_views(
+    world: World,
+    gt_mesh_object: Any,
+    n_views: int,
+    seed: int,
+    config: CompletionDataConfig,
+    skipped: Counter[str],
+) -> Iterator[ViewSample]:
+    """Poses 0..n_views-1 of `seed`, each seen as a benchmark trial sees it (`World.snapshot`)."""
+    object_id = world.built.spec.id
+    for pose_index in range(n_views):
+        snap = world.snapshot(pose_index, seed)
+        if snap.message:
+            skipped[snap.message.split(":")[0]] += 1
+            continue
+        points = snap.perception.object_cloud.points_world
+        if len(points) < config.min_points:
+            skipped[f"fewer than {config.min_points} segmented points"] += 1
+            continue
+        gt_world = _gt_world(world, gt_mesh_object, seed, pose_index, config)
+        rng = trial_rng(seed, object_id, pose_index, Stage.COMPLETION)
+        yield _sample(
+            points, gt_world, snap.observation.camera_pos_world, pose_index, 0, config, rng
+        )
+
+
+def free_views(
+    world: World,
+    gt_mesh_object: Any,
+    n_views: int,
+    seed: int,
+    config: CompletionDataConfig,
+    skipped: Counter[str],
+) -> Iterator[ViewSample]:
+    """`views_per_pose` free viewpoints (ViewSampling) per settled pose, the arm hidden."""
     object_id = world.built.spec.id
     rig = FreeViewRig(world)
     per_pose = config.views.views_per_pose
@@ -249,12 +330,7 @@ def object_views(
             skipped["fell off the table"] += views_here
             continue
         rig.hide_arm()
-        T_wo = world.scene.T_world_object
-        gt_obj = sample_surface(
-            gt_mesh_object, config.n_gt, view_rng(seed, object_id, pose_index, _GT_STREAM)
-        )
-        gt_world = gt_obj @ T_wo[:3, :3].T + T_wo[:3, 3]
-        gt_tree = cKDTree(gt_world)
+        gt_world = _gt_world(world, gt_mesh_object, seed, pose_index, config)
         centre = 0.5 * (gt_world.min(axis=0) + gt_world.max(axis=0))
         for view_index in range(views_here):
             key = pose_index * 1000 + view_index
@@ -280,21 +356,9 @@ def object_views(
             if len(points) < config.min_points:
                 skipped[f"fewer than {config.min_points} segmented points"] += 1
                 continue
-            partial = sample_input(
-                points,
-                config.n_partial,
-                config.min_points,
-                view_rng(seed, object_id, key, int(Stage.COMPLETION)),
-            )
-            gt_dist, _ = gt_tree.query(points)
-            yield ViewSample(
-                partial.astype(np.float32),
-                gt_world.astype(np.float32),
-                observation.camera_pos_world,
-                pose_index,
-                view_index,
-                len(points),
-                float(np.median(gt_dist)),
+            rng = view_rng(seed, object_id, key, int(Stage.COMPLETION))
+            yield _sample(
+                points, gt_world, observation.camera_pos_world, pose_index, view_index, config, rng
             )
     rig.restore()
 
@@ -357,6 +421,7 @@ def generate(
     unknown = set(splits) - set(SPLITS)
     if unknown:
         raise ValueError(f"unknown splits {sorted(unknown)}: choose from {SPLITS}")
+    check_data_seed(seed)  # the splits use pose seeds seed, seed + 1, seed + 2
     config = config or CompletionDataConfig()
     out = Path(out_dir) if out_dir is not None else default_data_dir()
     catalog = load_catalog(ycb_root)

@@ -4,7 +4,8 @@ Clouds (all world frame, seen from the wrist camera of the benchmark's observati
   partial:  the segmented object cloud of World.snapshot (what the robot sees);
   complete: the 3DSGrasp network's merged output for that partial cloud (needs the shipped
             checkpoint benchmark.methods.COMPLETION_CHECKPOINT);
-  oracle:   the object's true surface in its settled pose (object_surface_points), the upper bound.
+  oracle:   the cloud of the benchmark's `gpd+oracle`: the true (visual) surface in the settled
+            pose merged with the observed points (benchmark.methods.OracleCompleter).
 """
 
 from __future__ import annotations
@@ -19,18 +20,15 @@ import numpy as np
 
 from assets.ycb.build import BuiltObject
 from benchmark.capture import World, WorldConfig
-from benchmark.execution import object_surface_points
 from benchmark.grasp_figure import save_grasps_figure
-from benchmark.methods import COMPLETION_CHECKPOINT, COMPLETION_COMMAND
-from benchmark.seeding import Stage, trial_rng
+from benchmark.methods import COMPLETION_CHECKPOINT, COMPLETION_COMMAND, OracleCompleter
+from benchmark.trial import completion_context
 from grasping.classifier import LeNet
 from grasping.detector import DetectorConfig, detect
 from grasping.hand import HandGeometry
 
 CloudKind = Literal["partial", "complete", "oracle"]
 CLOUD_KINDS: tuple[str, ...] = ("partial", "complete", "oracle")
-# The oracle cloud: as many surface points as the network's merged output (PM 6144 + PP 2048).
-ORACLE_POINTS = 8192
 
 
 class MissingCheckpointError(FileNotFoundError):
@@ -95,8 +93,8 @@ def run_detect_job(
         elif cloud == "complete":
             points = _complete(partial.points_world, seed)
         else:
-            rng = trial_rng(seed, built.spec.id, pose_index, Stage.COMPLETION)
-            points, _ = object_surface_points(world.scene, ORACLE_POINTS, rng)
+            context = completion_context(world, snap, seed, camera)
+            points = OracleCompleter(context)(partial.points_world).merged_world
         timings["cloud"] = time.perf_counter() - t0
     if len(points) == 0:
         raise ValueError(f"{built.spec.name} pose {pose_index}: no object cloud ({snap.message})")

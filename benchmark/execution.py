@@ -21,7 +21,6 @@ from typing import Any, Literal
 
 import mujoco
 import numpy as np
-import trimesh
 from PIL import Image, ImageDraw
 
 from assets.kinova_gen3.robot import (
@@ -35,6 +34,7 @@ from assets.kinova_gen3.robot import (
     arm_qpos_adr,
 )
 from assets.ycb.catalog import ObjectSpec
+from benchmark.ground_truth import object_surface_points
 from benchmark.ik import GraspIk, GraspPlan, IkConfig, Infeasible
 from benchmark.oracle import oracle_grasps
 from benchmark.scene import Scene, SceneConfig, object_pose
@@ -408,55 +408,6 @@ class GraspExecutor:
 # --- object geometry and the one-trial job --------------------------------------------------
 
 
-def _geom_mesh(model: mujoco.MjModel, g: int) -> trimesh.Trimesh:
-    """A collision geom's shape as a mesh in its own geom frame (m)."""
-    kind, size = model.geom_type[g], model.geom_size[g]
-    if kind == mujoco.mjtGeom.mjGEOM_MESH:
-        m = model.geom_dataid[g]
-        v0, nv = model.mesh_vertadr[m], model.mesh_vertnum[m]
-        f0, nf = model.mesh_faceadr[m], model.mesh_facenum[m]
-        return trimesh.Trimesh(model.mesh_vert[v0 : v0 + nv], model.mesh_face[f0 : f0 + nf])
-    if kind == mujoco.mjtGeom.mjGEOM_BOX:
-        return trimesh.creation.box(extents=2.0 * size)
-    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
-        return trimesh.creation.cylinder(radius=size[0], height=2.0 * size[1], sections=48)
-    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-        return trimesh.creation.icosphere(subdivisions=3, radius=size[0])
-    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        return trimesh.creation.capsule(height=2.0 * size[1], radius=size[0])
-    raise ValueError(f"geom {g} has type {kind}: use a mesh, box, cylinder, sphere or capsule")
-
-
-def object_surface_points(
-    scene: Scene, n: int, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray]:
-    """n points (n, 3) uniformly by area on the object's collision geoms and their outward unit
-    normals (n, 3), world frame (m), in the current (settled) pose: the full shape the physics
-    uses, for the oracle."""
-    model, data = scene.model, scene.data
-    meshes = []
-    for g in scene.object_geom_ids:
-        if not (model.geom_contype[g] or model.geom_conaffinity[g]):
-            continue
-        mesh = _geom_mesh(model, int(g))
-        mesh.fix_normals()  # consistent winding, normals pointing out of the closed hull
-        T = np.eye(4)
-        T[:3, :3] = data.geom_xmat[g].reshape(3, 3)
-        T[:3, 3] = data.geom_xpos[g]
-        meshes.append(mesh.apply_transform(T))
-    if not meshes:
-        raise ValueError("the object has no collision geoms")
-    mesh = trimesh.util.concatenate(meshes)
-    area = mesh.area_faces
-    face = rng.choice(len(area), size=n, p=area / area.sum())
-    u, v = rng.random(n), rng.random(n)
-    flip = u + v > 1.0
-    u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
-    tri = mesh.triangles[face]
-    points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
-    return points, mesh.face_normals[face]
-
-
 def save_frame_strip(frames: Sequence[np.ndarray], labels: Sequence[str], path: Path) -> None:
     """The frames side by side with their labels, as one PNG."""
     strip = Image.fromarray(np.concatenate(list(frames), axis=1))
@@ -511,7 +462,7 @@ def run_grasp_job(
         if grasp != "oracle":
             raise ValueError(f"grasp must be 'oracle' or a list of Grasps, got {grasp!r}")
         points, normals = object_surface_points(
-            scene, ORACLE_POINTS, np.random.default_rng([seed, pose_index])
+            scene, ORACLE_POINTS, np.random.default_rng([seed, pose_index]), "hulls"
         )
         grasps = oracle_grasps(points, normals, scene.config.table_top_z)
     else:

@@ -25,7 +25,7 @@ import numpy as np
 from assets import paths
 from assets.ycb.catalog import required_ids
 from benchmark.capture import World, WorldConfig, resolve_and_build
-from benchmark.execution import object_surface_points
+from benchmark.ground_truth import object_surface_points
 from benchmark.seeding import Stage, trial_rng
 from grasping.antipodal import AntipodalSettings, antipodal_labels
 from grasping.candidates import HandCandidates
@@ -172,7 +172,7 @@ def _object_views(
             records.append(record)
             continue
         rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
-        points, normals = object_surface_points(world.scene, config.complete_points, rng)
+        points, normals = object_surface_points(world.scene, config.complete_points, rng, "hulls")
         view = label_view(cloud.points_world, cloud.camera_pos_world, points, normals, config, rng)
         views.append((pose_index, view))
         record.update(

@@ -6,9 +6,18 @@ when the shipped classifier weights grasping.classifier.DEFAULT_WEIGHTS exist, e
 
 - `gpd`: the partial (segmented) cloud;
 - `gpd+completion`: the 3DSGrasp network's merged cloud (completion/checkpoints/small/model.pt);
-- `gpd+oracle`: a perfect completion, the object's true surface in its settled pose (6144 points,
-  the network's PM) merged with the observed points (2048, its PP): the upper bound of completion;
+- `gpd+oracle`: a perfect completion, the object's true surface in its settled pose (6144 points
+  on the visual mesh, the shape the network is trained to predict, as its PM) merged with the
+  observed points (2048, its PP): the upper bound of completion;
+- `gpd+oracle@Xmm` (any X, e.g. `gpd+oracle@3mm`): the oracle's points with Gaussian noise of
+  sigma X mm per axis, the yardstick of how much completion error GPD tolerates;
+- `gpd+oracle-hulls`: the oracle on the union of the collision hulls instead (what the physics
+  touches, up to 27 mm from the visual mesh, with faces buried inside other hulls);
 - `gpd+mirror`: the geometric baseline (completion.mirror.MirrorCompleter);
+- `+aware` (`gpd+completion+aware`, `gpd+oracle+aware`, also after `@Xmm`): the same cloud, but
+  the detector is told which points the camera saw (grasping.detector.detect's `seen`): the
+  added points' normals face outward instead of towards the camera, and the grasp images'
+  occlusion comes from the observed points only (not in the paper, which ran GPD unchanged);
 - `gpd+completion+carve`: the network's completion with the predicted points that the depth image
   shows to be empty space, or that lie below the table, removed (completion.visibility; not in
   the paper).
@@ -43,13 +52,16 @@ from typing import Any
 
 import numpy as np
 
+from benchmark.ground_truth import Surface
 from benchmark.scene import SceneConfig
-from completion.api import Completer, CompletionResult, sample_input
+from completion.api import CHECKPOINTS_DIR, Completer, CompletionResult, sample_input
 from completion.visibility import CarvedCompleter, CarveSettings, DepthView
 from grasping.detector import Detector, DetectorConfig, GPDDetector
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-COMPLETION_CHECKPOINT = REPO_ROOT / "completion" / "checkpoints" / "small" / "model.pt"
+# The folder holding the project's packages (the checkout, or site-packages for a wheel): paths
+# in run.json are relative to it.
+PACKAGES_ROOT = Path(__file__).resolve().parents[1]
+COMPLETION_CHECKPOINT = CHECKPOINTS_DIR / "small" / "model.pt"
 COMPLETION_COMMAND = (
     "bench completion train ... --export completion/checkpoints/small "
     "(the full command is in completion/checkpoints/small/README.md)"
@@ -71,14 +83,15 @@ class CompletionContext:
 
     camera_pos_world: (3,) camera centre in the world frame (m).
     rng: the trial's completion stream (benchmark.seeding.Stage.COMPLETION).
-    ground_truth: n -> (n, 3) points on the object's true surface in its settled pose (world, m);
-        for oracles only: a real robot has no such thing.
+    ground_truth: (n, surface) -> (n, 3) points on the object's true surface ("visual" mesh or
+        collision "hulls", benchmark.ground_truth) in its settled pose (world, m); for oracles
+        only: a real robot has no such thing.
     view: the depth image the partial cloud came from, with its camera (for visibility checks).
     """
 
     camera_pos_world: np.ndarray
     rng: np.random.Generator
-    ground_truth: Callable[[int], np.ndarray]
+    ground_truth: Callable[[int, Surface], np.ndarray]
     view: DepthView
 
 
@@ -138,6 +151,12 @@ def default_detector() -> GPDDetector:
     return GPDDetector(detector_config(), classifier)
 
 
+@functools.cache
+def aware_detector() -> GPDDetector:
+    """The shared detector, told which points of a completed cloud the camera saw."""
+    return dataclasses.replace(default_detector(), use_seen=True)
+
+
 # --- built-in completers ---------------------------------------------------------------------
 
 
@@ -188,14 +207,55 @@ def mirror_completer(context: CompletionContext) -> Completer:
 
 @dataclass(frozen=True)
 class OracleCompleter:
-    """Perfect completion: true surface points (PM) merged with the observed ones (PP)."""
+    """Perfect completion: true surface points (PM) merged with the observed ones (PP);
+    noise_m > 0 adds Gaussian noise of that sigma per axis to the true points (the trial's
+    completion stream draws it)."""
 
     context: CompletionContext
+    surface: Surface = "visual"
+    noise_m: float = 0.0
 
     def __call__(self, points_world: np.ndarray) -> CompletionResult:
         observed = sample_input(points_world, ORACLE_OBSERVED, 16, self.context.rng)
-        predicted = np.asarray(self.context.ground_truth(ORACLE_PREDICTED), dtype=np.float64)
+        truth = self.context.ground_truth(ORACLE_PREDICTED, self.surface)
+        predicted = np.asarray(truth, dtype=np.float64)
+        if self.noise_m > 0.0:
+            predicted = predicted + self.context.rng.normal(0.0, self.noise_m, predicted.shape)
         return CompletionResult(np.concatenate([predicted, observed]), predicted, observed)
+
+
+# gpd+oracle[-hulls][@<sigma>mm]
+_ORACLE_NAME = re.compile(
+    r"^gpd\+oracle(?P<hulls>-hulls)?(?:@(?P<mm>\d+(?:\.\d+)?)mm)?(?P<aware>\+aware)?$"
+)
+
+
+def oracle_noise_mm(name: str) -> float | None:
+    """The noise sigma (mm) of a visual-surface oracle method name (0 for `gpd+oracle`), else
+    None (not an oracle, or the hull oracle)."""
+    match = _ORACLE_NAME.match(name)
+    if match is None or match["hulls"] or match["aware"]:
+        return None
+    return float(match["mm"] or 0.0)
+
+
+def oracle_method(name: str) -> Method | None:
+    """The oracle method called `name` (gpd+oracle, gpd+oracle-hulls, gpd+oracle@3mm, ...), or
+    None when `name` is not an oracle's."""
+    match = _ORACLE_NAME.match(name)
+    if match is None:
+        return None
+    surface: Surface = "hulls" if match["hulls"] else "visual"
+    noise_mm = float(match["mm"] or 0.0)
+    what = "collision hulls" if surface == "hulls" else "visual mesh"
+    noise = f", Gaussian noise sigma {noise_mm:g} mm per axis" if noise_mm else ""
+    aware = ", detector told which points were seen" if match["aware"] else ""
+    return Method(
+        name,
+        aware_detector if match["aware"] else default_detector,
+        functools.partial(OracleCompleter, surface=surface, noise_m=noise_mm / 1000.0),
+        f"GPD on the true surface ({what}{noise}) + observed points{aware}",
+    )
 
 
 def _builtin() -> dict[str, Method]:
@@ -208,12 +268,16 @@ def _builtin() -> dict[str, Method]:
             "GPD on the 3DSGrasp network's merged cloud",
             {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),
-        "gpd+oracle": Method(
-            "gpd+oracle",
-            default_detector,
-            OracleCompleter,
-            "GPD on the true surface + observed points (upper bound)",
+        "gpd+completion+aware": Method(
+            "gpd+completion+aware",
+            aware_detector,
+            network_completer_factory(),
+            "GPD on the network's merged cloud, told which points the camera saw",
+            {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),
+        "gpd+oracle": oracle_method("gpd+oracle"),
+        "gpd+oracle-hulls": oracle_method("gpd+oracle-hulls"),
+        "gpd+oracle+aware": oracle_method("gpd+oracle+aware"),
         "gpd+mirror": Method(
             "gpd+mirror", default_detector, mirror_completer, "GPD on the mirror completion"
         ),
@@ -232,7 +296,7 @@ BUILTIN_METHODS: tuple[str, ...] = tuple(_builtin())
 
 # --- resolving specs -------------------------------------------------------------------------
 
-_NAME = re.compile(r"^[A-Za-z0-9_.+-]+$")
+_NAME = re.compile(r"^[A-Za-z0-9_.+@-]+$")
 
 
 def _load_factory(target: str, name: str) -> Callable[[], Any]:
@@ -272,17 +336,23 @@ def resolve_method(spec: str) -> Method:
     name, sep, target = spec.strip().partition("=")
     name = name.strip()
     if not _NAME.match(name):
-        raise MethodError(f"method name {name!r}: use letters, digits and _ . + - only")
+        raise MethodError(f"method name {name!r}: use letters, digits and _ . + - @ only")
     if sep:
         return _from_factory(name, _load_factory(target.strip(), name))
     builtin = _builtin()
     if name in builtin:
         return builtin[name]
+    oracle = oracle_method(name)
+    if oracle is not None:
+        return oracle
     entry_points = _entry_points()
     if name in entry_points:
         return _from_factory(name, entry_points[name].load())
     known = sorted(builtin) + sorted(entry_points)
-    raise MethodError(f"unknown method {name!r}; known: {', '.join(known)}, or NAME=module:factory")
+    raise MethodError(
+        f"unknown method {name!r}; known: {', '.join(known)}, gpd+oracle@<sigma>mm, or "
+        "NAME=module:factory"
+    )
 
 
 def parse_method_specs(text: str) -> list[str]:
@@ -309,11 +379,12 @@ def sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def artefact_hashes() -> dict[str, str]:
-    """sha256 of the weights files the built-in methods would load now (path -> hash)."""
-    paths = [classifier_weights(), COMPLETION_CHECKPOINT]
+def artefact_hashes(method: Method) -> dict[str, str]:
+    """sha256 of the files `method` loads (its artefacts and the shipped classifier weights of
+    the shared detector): path (relative to the repo when inside it) -> hash."""
+    paths = [classifier_weights(), *map(Path, method.artefacts)]
     present = [p for p in paths if p is not None and p.is_file()]
     return {
-        str(p.relative_to(REPO_ROOT) if p.is_relative_to(REPO_ROOT) else p): sha256(p)
+        str(p.relative_to(PACKAGES_ROOT) if p.is_relative_to(PACKAGES_ROOT) else p): sha256(p)
         for p in present
     }

@@ -16,6 +16,7 @@ import pandas as pd
 from scipy.stats import norm
 
 from benchmark.io import markdown_table
+from completion.metrics import ACCURACY_FIELDS
 
 BASELINE = "gpd"
 
@@ -137,7 +138,64 @@ def table_iv(summary: pd.DataFrame, with_intervals: bool = False) -> pd.DataFram
     return wide
 
 
-def summary_markdown(summary: pd.DataFrame, tests: list[PairedTest], trials: pd.DataFrame) -> str:
+def accuracy_table(
+    trials: pd.DataFrame, methods: Sequence[str], objects: Sequence[tuple[str, str]]
+) -> pd.DataFrame | None:
+    """Completion accuracy (completion.metrics) per method with a completer and object: medians
+    over the trials of p50 mm / p90 mm / coverage@5mm, `Avg` over all of the method's trials.
+    None when the trials have no accuracy columns (runs made before they existed)."""
+    if not set(ACCURACY_FIELDS) <= set(trials.columns):
+        return None
+    values = trials[list(ACCURACY_FIELDS)].apply(pd.to_numeric, errors="coerce")
+    measured = trials.assign(**values)[values.notna().any(axis=1)]
+    rows = {}
+    for method in methods:
+        mine = measured[measured["method"] == method]
+        if mine.empty:
+            continue
+        groups = [("Avg", mine)] + [(lbl, mine[mine["object_id"] == oid]) for oid, lbl in objects]
+        rows[method] = {label: _accuracy_cell(group) for label, group in groups}
+    if not rows:
+        return None
+    table = pd.DataFrame.from_dict(rows, orient="index")
+    table.index.name = "Method"
+    return table
+
+
+def score_auc(trials: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
+    """Does the detector's score of the executed grasp predict the trial's success? Per method,
+    over the trials that executed a grasp (not infeasible, no error): the ROC AUC of
+    `grasp_score` for success (Mann-Whitney; 0.5 = no better than chance), with the counts."""
+    rows = []
+    for method in methods:
+        mine = trials[
+            (trials["method"] == method) & ~trials["reason"].isin(["error", "infeasible"])
+        ]
+        score = pd.to_numeric(mine["grasp_score"], errors="coerce")
+        ok = mine["success"].astype(int).to_numpy()[score.notna().to_numpy()]
+        score = score.dropna().to_numpy()
+        n_pos, n_neg = int(ok.sum()), int((1 - ok).sum())
+        auc = float("nan")
+        if n_pos and n_neg:
+            ranks = pd.Series(score).rank().to_numpy()
+            auc = (ranks[ok == 1].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg)
+        rows.append({"method": method, "executed": len(score), "succeeded": n_pos, "auc": auc})
+    return pd.DataFrame(rows)
+
+
+def _accuracy_cell(group: pd.DataFrame) -> str:
+    if group.empty:
+        return "n/a"
+    p50, p90, coverage = (group[c].median() for c in ACCURACY_FIELDS)
+    return f"{p50:.1f} / {p90:.1f} / {coverage:.2f}"
+
+
+def summary_markdown(
+    summary: pd.DataFrame,
+    tests: list[PairedTest],
+    trials: pd.DataFrame,
+    accuracy: pd.DataFrame | None = None,
+) -> str:
     """summary.md: Table IV, the same with intervals and counts, the paired tests, the reasons."""
     lines = [
         "# Grasp success per method (Table IV layout)",
@@ -175,6 +233,28 @@ def summary_markdown(summary: pd.DataFrame, tests: list[PairedTest], trials: pd.
     counts = reasons.groupby(["method", "reason"]).size().unstack(fill_value=0)
     counts = counts.loc[[m for m in dict.fromkeys(summary["method"]) if m in counts.index]]
     lines += ["", "## Outcomes", "", markdown_table(counts), ""]
+    auc = score_auc(trials, list(dict.fromkeys(summary["method"])))
+    lines += [
+        "## Does the detector's score predict success?",
+        "",
+        "ROC AUC of the executed grasp's score (the LeNet margin, or the antipodal score) for the "
+        "trial's success, over the trials that executed a grasp (0.5 = chance).",
+        "",
+        markdown_table(auc.assign(auc=auc["auc"].map(lambda v: f"{v:.2f}")), index=False),
+        "",
+    ]
+    if accuracy is not None:
+        lines += [
+            "## Completion accuracy on these trials",
+            "",
+            "Median over trials of: p50 / p90 distance (mm) from the predicted points to the "
+            "true visual surface, and coverage, the fraction of the hidden true surface (farther "
+            "than 1 cm from every observed point) with a predicted point within 5 mm "
+            "(completion.metrics).",
+            "",
+            markdown_table(accuracy),
+            "",
+        ]
     errors = int(summary.loc[summary["object"] == "Avg", "errors"].sum())
     if errors:
         lines.append(
@@ -231,6 +311,7 @@ def write_report(
     summary = summarize(trials, methods, objects)
     summary.to_csv(out_dir / "summary.csv", index=False, float_format="%.6g")
     tests = paired_tests(trials, methods)
-    (out_dir / "summary.md").write_text(summary_markdown(summary, tests, trials))
+    accuracy = accuracy_table(trials, methods, objects)
+    (out_dir / "summary.md").write_text(summary_markdown(summary, tests, trials, accuracy))
     save_bar_chart(out_dir / "summary.png", summary)
     return summary

@@ -47,6 +47,7 @@ from benchmark.methods import (
     method_name,
     resolve_method,
 )
+from benchmark.seeding import check_benchmark_seed
 from benchmark.trial import COLUMNS, TrialKey, TrialRunner, blank_row, trial_key
 
 TRIALS_CSV = "trials.csv"
@@ -84,6 +85,10 @@ class RunConfig:
             raise RunError(f"--workers must be at least 1, got {self.workers}")
         if not self.methods:
             raise RunError("no methods given: e.g. --methods gpd,gpd+completion")
+        try:
+            check_benchmark_seed(self.seed)
+        except ValueError as exc:
+            raise RunError(f"--seed: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -200,7 +205,11 @@ def _fingerprint(config: RunConfig) -> dict[str, Any]:
     )
 
 
-def _check_compatible(previous: dict[str, Any], fingerprint: dict[str, Any], hashes: dict) -> None:
+def _check_compatible(
+    previous: dict[str, Any], fingerprint: dict[str, Any], hashes: dict[str, dict[str, str]]
+) -> None:
+    """Refuse to resume when the configuration changed, or a method's files did (hashes: method
+    name -> its artefact hashes; a method new to the folder brings its own)."""
     for key, value in fingerprint.items():
         if previous.get("fingerprint", {}).get(key) != value:
             raise RunError(
@@ -208,12 +217,21 @@ def _check_compatible(previous: dict[str, Any], fingerprint: dict[str, Any], has
                 f"({previous.get('fingerprint', {}).get(key)!r} vs now {value!r}): its trials "
                 "would not be comparable; use a new --out folder"
             )
-    for path, digest in previous.get("artefacts_sha256", {}).items():
-        if path in hashes and hashes[path] != digest:
-            raise RunError(
-                f"{path} changed since the run folder was made (sha256 {digest[:12]} -> "
-                f"{hashes[path][:12]}): use a new --out folder"
-            )
+    for name, before in previous.get("artefacts_sha256", {}).items():
+        if not isinstance(before, dict):
+            raise RunError("the run folder was made by an older version: use a new --out folder")
+        now = hashes.get(name, {})
+        for path, digest in before.items():
+            if path in now and now[path] != digest:
+                raise RunError(
+                    f"{path} (used by {name}) changed since the run folder was made (sha256 "
+                    f"{digest[:12]} -> {now[path][:12]}): use a new --out folder"
+                )
+            if now and path not in now:
+                raise RunError(
+                    f"method {name} now loads {sorted(now)} instead of {path}: its trials would "
+                    "not be comparable; use a new --out folder"
+                )
 
 
 # --- planning --------------------------------------------------------------------------------
@@ -421,7 +439,7 @@ def _run_locked(
     object_ids = [s.id for s in specs]
     labels = [(s.id, _label(s)) for s in specs]
     fingerprint = _fingerprint(config)
-    hashes = artefact_hashes()
+    hashes = {m.name: artefact_hashes(m) for m in methods}
     run_json = out_dir / RUN_JSON
     previous = json.loads(run_json.read_text()) if run_json.exists() else {}
     if previous:

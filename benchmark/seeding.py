@@ -11,6 +11,30 @@ from enum import IntEnum
 
 import numpy as np
 
+# Seeds below DATA_SEED_MIN are benchmark seeds (`bench run --seed`); training and held-out data
+# draw object poses from seeds at or above it, so no trained model has seen a benchmark scene.
+DATA_SEED_MIN = 1000
+
+
+def check_benchmark_seed(seed: int) -> int:
+    """`seed` if it is a benchmark seed (0 <= seed < DATA_SEED_MIN), else ValueError."""
+    if not 0 <= seed < DATA_SEED_MIN:
+        raise ValueError(
+            f"benchmark seed {seed}: use 0..{DATA_SEED_MIN - 1} (seeds from {DATA_SEED_MIN} on "
+            "are reserved for training data, whose scenes the benchmark must not reuse)"
+        )
+    return seed
+
+
+def check_data_seed(seed: int) -> int:
+    """`seed` if it may draw training/held-out poses (seed >= DATA_SEED_MIN), else ValueError."""
+    if seed < DATA_SEED_MIN:
+        raise ValueError(
+            f"data pose seed {seed} is a benchmark seed: use {DATA_SEED_MIN} or more so that "
+            "training views never show a benchmark scene"
+        )
+    return seed
+
 
 class Stage(IntEnum):
     """Consumers of randomness within one trial; the value is part of the generator's key."""

@@ -21,16 +21,20 @@ import numpy as np
 
 from assets.ycb.build import BuiltObject
 from benchmark.capture import Snapshot, World, WorldConfig
-from benchmark.execution import ExecutionResult, GraspExecutor, object_surface_points
+from benchmark.execution import ExecutionResult, GraspExecutor
+from benchmark.ground_truth import Surface, object_surface_points
 from benchmark.io import write_depth_png, write_json, write_ply
 from benchmark.methods import CompletionContext, Method
 from benchmark.seeding import Stage, trial_rng
+from completion.metrics import ACCURACY_FIELDS, surface_accuracy
 from completion.visibility import DepthView
-from grasping.detector import Detector, GPDDetector, detect
+from grasping.detector import Detector, GPDDetector
 from grasping.grasp import Grasp
 
 # The paper keeps GPD's top V = 5 grasps and executes the best feasible one.
 TOP_K = 5
+# Samples of the visual surface that completions are scored against (completion.metrics).
+ACCURACY_SURFACE_POINTS = 20_000
 KEY_COLUMNS = ("object_id", "pose_index", "seed", "method")
 TIMING_COLUMNS = (
     "t_settle_s",
@@ -63,6 +67,7 @@ COLUMNS = (
     "lift_height_m",
     "n_points_partial",
     "n_points_completed",
+    *ACCURACY_FIELDS,
     "segmentation_iou",
     *TIMING_COLUMNS,
     "message",
@@ -148,12 +153,33 @@ def _grasp_columns(grasp: Grasp | None) -> dict[str, Any]:
     }
 
 
-def _detect(detector: Detector, points: np.ndarray, camera: np.ndarray) -> tuple[list[Grasp], str]:
-    """Grasps best first (at most TOP_K) and, for GPD, why there are none."""
+def _detect(
+    detector: Detector, points: np.ndarray, camera: np.ndarray, seen: np.ndarray | None
+) -> tuple[list[Grasp], str]:
+    """Grasps best first (at most TOP_K) and, for GPD, why there are none. seen: which of
+    `points` the camera observed (None without a completion)."""
     if isinstance(detector, GPDDetector):
-        result = detect(points, camera, detector.cfg, detector.classifier, detector.hand)
+        result = detector.detect(points, camera, seen)
         return result.grasps[:TOP_K], result.diagnostics.reason
     return list(detector(points, camera))[:TOP_K], ""
+
+
+def completion_context(
+    world: World, snapshot: Snapshot, seed: int, camera_pos_world: np.ndarray
+) -> CompletionContext:
+    """What a completer may know in the trial of `snapshot` (world's scene in its settled state):
+    the trial's completion stream, the ground truth on a child stream of it, the depth view."""
+    key = (seed, world.built.spec.id, snapshot.pose.index, Stage.COMPLETION)
+    scene = world.scene
+
+    def ground_truth(n: int, surface: Surface) -> np.ndarray:
+        # Its own stream (a child of the completion one): drawing it never shifts the other.
+        return object_surface_points(scene, n, trial_rng(*key).spawn(1)[0], surface)[0]
+
+    obs = snapshot.observation
+    K = obs.intrinsics
+    view = DepthView(obs.depth_m, K.fx, K.fy, K.cx, K.cy, obs.T_world_cam)
+    return CompletionContext(camera_pos_world, trial_rng(*key), ground_truth, view)
 
 
 class TrialRunner:
@@ -221,19 +247,26 @@ class TrialRunner:
             return {**row, **base, "message": _one_line(snap.message or "empty object cloud")}
 
         t0 = time.perf_counter()
-        points, predicted = partial, None
+        points, predicted, seen = partial, None, None
+        context = self._context(prepared, camera)
         if method.completer_factory is not None:
-            completion = method.completer_factory(self._context(prepared, camera))(partial)
+            completion = method.completer_factory(context)(partial)
             points, predicted = completion.merged_world, completion.predicted_world
+            seen = np.arange(len(points)) >= len(predicted)  # merged = predicted + observed
         t1 = time.perf_counter()
-        grasps, no_grasp_reason = _detect(detector, points, camera)
+        accuracy = {}
+        if predicted is not None:
+            truth = context.ground_truth(ACCURACY_SURFACE_POINTS, "visual")
+            accuracy = surface_accuracy(predicted, partial, truth).columns()
+        t_detect = time.perf_counter()
+        grasps, no_grasp_reason = _detect(detector, points, camera, seen)
         t2 = time.perf_counter()
         result = self.executor.execute(grasps)
         t3 = time.perf_counter()
 
         timings = {
             "t_completion_s": t1 - t0,
-            "t_detection_s": t2 - t1,
+            "t_detection_s": t2 - t_detect,
             "t_execution_s": t3 - t2,
         }
         timings["t_total_s"] = base["t_settle_s"] + base["t_perception_s"] + sum(timings.values())
@@ -252,6 +285,7 @@ class TrialRunner:
             "n_infeasible": result.n_infeasible,
             "lift_height_m": result.lift_height_m,
             "n_points_completed": "" if predicted is None else len(points),
+            **accuracy,
             "message": _one_line(message),
         }
         if self.run_dir is not None:
@@ -259,17 +293,7 @@ class TrialRunner:
         return row
 
     def _context(self, prepared: Prepared, camera: np.ndarray) -> CompletionContext:
-        key = (prepared.seed, self.spec.id, prepared.pose_index, Stage.COMPLETION)
-        scene = self.world.scene
-
-        def ground_truth(n: int) -> np.ndarray:
-            # Its own stream (a child of the completion one): drawing it never shifts the other.
-            return object_surface_points(scene, n, trial_rng(*key).spawn(1)[0])[0]
-
-        obs = prepared.snapshot.observation
-        K = obs.intrinsics
-        view = DepthView(obs.depth_m, K.fx, K.fy, K.cx, K.cy, obs.T_world_cam)
-        return CompletionContext(camera, trial_rng(*key), ground_truth, view)
+        return completion_context(self.world, prepared.snapshot, prepared.seed, camera)
 
     def _row(
         self, pose_index: int, seed: int, method: str, reason: str = "", message: str = ""

@@ -19,6 +19,9 @@ from completion.normalize import fit_partial
 from completion.pointops import farthest_point_sample_np
 from completion.train import load_checkpoint
 
+# Shipped checkpoints are package data: found beside this file in a checkout and in a wheel.
+CHECKPOINTS_DIR = Path(__file__).resolve().parent / "checkpoints"
+
 
 @dataclass(frozen=True)
 class CompletionResult:

@@ -66,6 +66,14 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=positive_int, required=True, help="torch CPU threads")
     parser.add_argument("--norm-mode", choices=["paper", "baseline"], default="paper")
     parser.add_argument("--time-budget-min", type=float, default=None)
+    parser.add_argument(
+        "--init-weights",
+        type=Path,
+        default=None,
+        help="start from this model.pt's weights (fine-tuning; fresh optimiser and schedules)",
+    )
+    parser.add_argument("--loss", choices=["l1", "l2"], default="l1", help="Chamfer kind")
+    parser.add_argument("--lr", type=float, default=5e-4, help="base learning rate (AdamW)")
     parser.add_argument("--export", type=Path, default=None, help="write the small checkpoint")
     parser.add_argument(
         "--device", default="cpu", help="torch device of the model and batches (cpu, cuda, ...)"
@@ -87,14 +95,21 @@ def _check_device(torch, device: str) -> None:
 
 def run_train(args: argparse.Namespace) -> int:
     """Train (resuming from --out), optionally export; prints one line per epoch."""
+    if args.init_weights is not None and not args.init_weights.is_file():
+        raise CompletionInputError(
+            f"--init-weights {args.init_weights}: no such file (give an exported model.pt)"
+        )
     for folder in args.data:
         require_dataset(folder, "--data takes train split folders (e.g. DATA/train)")
     import torch
 
     from completion.config import CompletionConfig
+    from completion.train import TrainConfig
     from completion.train_run import run_training
 
     _check_device(torch, args.device)
+    init = None if args.init_weights is None else str(args.init_weights)
+    train_config = TrainConfig(lr=args.lr, loss_kind=args.loss, init_weights=init)
     torch.set_num_threads(args.threads)
     exported = run_training(
         args.data,
@@ -108,6 +123,7 @@ def run_train(args: argparse.Namespace) -> int:
         export_dir=args.export,
         log=lambda line: print(line, flush=True),
         device=args.device,
+        train_config=train_config,
     )
     if exported is not None:
         print(exported, flush=True)
@@ -118,7 +134,9 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     """The eval steps `rows` and `table` (see completion/eval_table.py) as sub-commands."""
     sub = parser.add_subparsers(dest="step", required=True)
     rows = sub.add_parser("rows", help="per-view metrics of each method -> OUT/rows/*.csv")
-    rows.add_argument("--data", type=Path, required=True, help="folder with the holdout splits")
+    rows.add_argument(
+        "--data", type=Path, nargs="+", required=True, help="folder(s) with the holdout splits"
+    )
     rows.add_argument("--methods", required=True, help="comma-separated: none,mirror,network")
     rows.add_argument("--checkpoint", type=Path, default=None, help="model.pt (network method)")
     rows.add_argument("--max-views-per-object", type=positive_int, default=None)
@@ -153,8 +171,9 @@ def run_eval(args: argparse.Namespace) -> int:
             "export one with `bench completion train ... --export DIR`"
         )
     splits = args.splits.split(",") if args.splits else list(eval_table.SPLITS)
-    for split in splits:
-        require_dataset(args.data / split, f"--data takes the folder holding the {split} split")
+    for data in args.data:
+        for split in splits:
+            require_dataset(data / split, f"--data takes the folder holding the {split} split")
     import torch
 
     torch.set_num_threads(args.threads)

@@ -14,8 +14,11 @@ import csv
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from completion.api import NetworkCompleter
 from completion.evaluate import (
+    ACCURACY_FIELDS,
     METRICS,
     Method,
     completer_method,
@@ -32,6 +35,9 @@ METRIC_NAMES = {
     "cd_l2_x1000": "L2 CD x1000",
     "cd_l1_x1000": "L1 CD x1000",
     "fscore_0.01": "F@0.01",
+    "completion_p50_mm": "p50 mm",
+    "completion_p90_mm": "p90 mm",
+    "completion_coverage_5mm": "coverage@5mm",
 }
 
 
@@ -53,7 +59,7 @@ def make_methods(names: Sequence[str], checkpoint: Path | None) -> dict[str, Met
 
 
 def write_rows(
-    data: Path,
+    data: Path | Sequence[Path],
     methods: dict[str, Method],
     out: Path,
     command: str,
@@ -61,13 +67,19 @@ def write_rows(
     max_views_per_object: int | None = None,
     progress: bool = True,
 ) -> list[Path]:
-    """Evaluate each method on data/<split> for each split; returns the rows files written."""
+    """Evaluate each method on <data>/<split> for each split (the views of several data folders
+    pooled); returns the rows files written."""
+    folders = [data] if isinstance(data, Path) else list(data)
     rows_dir = out / "rows"
     rows_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, method in methods.items():
         for split in splits:
-            rows = evaluate(data / split, {name: method}, max_views_per_object, progress)
+            rows = [
+                row
+                for folder in folders
+                for row in evaluate(folder / split, {name: method}, max_views_per_object, progress)
+            ]
             path = rows_dir / f"{split}__{name}.csv"
             with path.open("w", newline="") as f:
                 f.write(f"# {command}\n")
@@ -85,12 +97,17 @@ def _read_rows(path: Path) -> tuple[str, list[dict[str, str]]]:
 
 
 def _fmt(metric: str, value: float) -> str:
-    return f"{value:.3f}" if metric == "fscore_0.01" else f"{value:.2f}"
+    if np.isnan(value):
+        return "-"
+    return (
+        f"{value:.3f}" if metric in ("fscore_0.01", "completion_coverage_5mm") else f"{value:.2f}"
+    )
 
 
 def write_table(out: Path, command: str) -> Path:
-    """table.md + table.csv in `out` from out/rows/*.csv (both splits needed; FileNotFoundError
-    otherwise); `command` (this step's) joins the rows' commands in the header. Returns table.md."""
+    """table.md + table.csv in `out` from out/rows/*.csv (the splits that have rows; at least one,
+    FileNotFoundError otherwise); `command` (this step's) joins the rows' commands in the header.
+    Returns table.md."""
     objects: dict[str, dict] = {}
     means: dict[str, dict] = {}
     commands: list[str] = []
@@ -100,11 +117,13 @@ def write_table(out: Path, command: str) -> Path:
             row_command, r = _read_rows(path)
             rows += r
             commands.append(row_command)
-        if not rows:
-            raise FileNotFoundError(f"no {out}/rows/{split}__*.csv: run the rows step first")
-        objects[split] = per_object(rows)
-        means[split] = mean_over_objects(objects[split])
-    methods = [m for m in METHODS if m in means["holdout_views"]]
+        if rows:
+            objects[split] = per_object(rows)
+            means[split] = mean_over_objects(objects[split])
+    if not means:
+        raise FileNotFoundError(f"no {out}/rows/<split>__*.csv: run the rows step first")
+    splits = list(means)
+    methods = [m for m in METHODS if m in means[splits[0]]]
     header = (
         "Completion on the simulator's data, metrics in the partial's normalised frame (GT and "
         "proposal mapped with the partial's T_p, S_p), mean over objects of the per-object mean. "
@@ -125,13 +144,13 @@ def write_table(out: Path, command: str) -> Path:
         f"    {command}",
         "",
         "| Method | "
-        + " | ".join(f"{SPLITS[s]} {METRIC_NAMES[m]}" for s in SPLITS for m in METRICS)
+        + " | ".join(f"{SPLITS[s]} {METRIC_NAMES[m]}" for s in splits for m in METRICS)
         + " |",
-        "|---|" + "---|" * (len(SPLITS) * len(METRICS)),
+        "|---|" + "---|" * (len(splits) * len(METRICS)),
     ]
     csv_rows = []
     for method in methods:
-        cells = [_fmt(m, means[s][method][m]) for s in SPLITS for m in METRICS]
+        cells = [_fmt(m, means[s][method][m]) for s in splits for m in METRICS]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     lines += [
         "",
@@ -139,12 +158,12 @@ def write_table(out: Path, command: str) -> Path:
         + "; ".join(
             f"{SPLITS[s]}: "
             + ", ".join(f"{m} {means[s][m]['cd_l2_x1000_median']:.2f}" for m in methods)
-            for s in SPLITS
+            for s in splits
         ),
     ]
     lines += ["", "Network vs baselines, mean L2 CD x1000 (lower is better):", ""]
     if "network" in methods:
-        for s in SPLITS:
+        for s in splits:
             net = means[s]["network"]["cd_l2_x1000"]
             for base in ("none", "mirror"):
                 if base in means[s]:
@@ -153,15 +172,27 @@ def write_table(out: Path, command: str) -> Path:
                         f"- {SPLITS[s]}: network {net:.2f} vs {base} {b:.2f} "
                         f"({100.0 * (b - net) / b:+.1f}% {'better' if net < b else 'WORSE'})"
                     )
-    for s in SPLITS:
+    for s in splits:
         n_obj = int(means[s][methods[0]]["n_objects"])
-        lines += ["", f"## Per object, {SPLITS[s]} ({n_obj} objects), L2 CD x1000 / F@0.01", ""]
+        lines += [
+            "",
+            f"## Per object, {SPLITS[s]} ({n_obj} objects), L2 CD x1000 / F@0.01 / "
+            "p90 mm / coverage@5mm",
+            "",
+        ]
         lines.append("| Object | views | " + " | ".join(methods) + " |")
         lines.append("|---|---|" + "---|" * len(methods))
         for obj in sorted({o for (_, o) in objects[s]}):
             vals = [objects[s].get((m, obj)) for m in methods]
             n = int(vals[0]["n_views"]) if vals[0] else 0
-            cells = [f"{v['cd_l2_x1000']:.2f} / {v['fscore_0.01']:.3f}" if v else "-" for v in vals]
+            cells = [
+                " / ".join(
+                    _fmt(m, v[m]) for m in ("cd_l2_x1000", "fscore_0.01", *ACCURACY_FIELDS[1:])
+                )
+                if v
+                else "-"
+                for v in vals
+            ]
             lines.append(f"| {obj} | {n} | " + " | ".join(cells) + " |")
             for m, v in zip(methods, vals, strict=True):
                 if v:

@@ -7,10 +7,13 @@ proposes for the whole object (world frame, m):
 - "network": `completion.api.NetworkCompleter` (merged = 6144 predicted + 2048 observed, the paper's
   PC = PM u PP).
 
-Metrics are computed in the partial's normalised frame, as in the paper: both the proposal and the
-GT are mapped with the PARTIAL's T_p, S_p (`completion.normalize.fit_partial`), so distances are in
-units of the partial's max radius. Per sample: L2 Chamfer x 1000 (the paper's tables), L1 Chamfer
-x 1000 and the F-score at 0.01 normalised units (1% of the partial's radius).
+Chamfer metrics are computed in the partial's normalised frame, as in the paper: both the proposal
+and the GT are mapped with the PARTIAL's T_p, S_p (`completion.normalize.fit_partial`), so
+distances are in units of the partial's max radius. Per sample: L2 Chamfer x 1000 (the paper's
+tables), L1 Chamfer x 1000 and the F-score at 0.01 normalised units (1% of the partial's radius).
+The yardstick for grasping is in metres, in the world frame (completion.metrics, as in a `bench
+run` trial record): p50 / p90 mm from the predicted points to the GT surface sample, and the
+coverage of the hidden GT surface within 5 mm.
 
 Datasets: a `completion.dataset.write_shards` folder in the world frame with a views.csv (one row
 per pair, in shard order: object_id, camera position, ...), as written by
@@ -29,7 +32,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from completion.api import Completer
+from completion.api import Completer, CompletionResult
+from completion.metrics import ACCURACY_FIELDS, surface_accuracy
 from completion.mirror import MirrorCompleter
 from completion.normalize import fit_partial
 from completion.pointops import chamfer_distance_np, fscore_np
@@ -45,11 +49,11 @@ VIEW_FIELDS = (
     "n_segmented",
     "median_gt_distance_mm",
 )
-METRICS = ("cd_l2_x1000", "cd_l1_x1000", "fscore_0.01")
+METRICS = ("cd_l2_x1000", "cd_l1_x1000", "fscore_0.01", *ACCURACY_FIELDS)
 FSCORE_THRESHOLD = 0.01
 
-# (partial_world (N, 3), camera_pos_world (3,)) -> proposed complete cloud, world frame (P, 3).
-Method = Callable[[np.ndarray, np.ndarray], np.ndarray]
+# (partial_world (N, 3), camera_pos_world (3,)) -> the proposal (merged and predicted points).
+Method = Callable[[np.ndarray, np.ndarray], CompletionResult]
 
 
 @dataclass(frozen=True)
@@ -86,33 +90,36 @@ def iter_views(root: str | Path) -> Iterator[View]:
             i += 1
 
 
-def no_completion(partial_world: np.ndarray, camera_pos_world: np.ndarray) -> np.ndarray:
-    return partial_world
+def no_completion(partial_world: np.ndarray, camera_pos_world: np.ndarray) -> CompletionResult:
+    return CompletionResult(partial_world, np.zeros((0, 3)), partial_world)
 
 
-def mirror_method(partial_world: np.ndarray, camera_pos_world: np.ndarray) -> np.ndarray:
-    return MirrorCompleter(camera_pos_world)(partial_world).merged_world
+def mirror_method(partial_world: np.ndarray, camera_pos_world: np.ndarray) -> CompletionResult:
+    return MirrorCompleter(camera_pos_world)(partial_world)
 
 
 def completer_method(completer: Completer) -> Method:
-    """A camera-independent `Completer` (e.g. NetworkCompleter) as a Method (merged cloud)."""
+    """A camera-independent `Completer` (e.g. NetworkCompleter) as a Method."""
 
-    def run(partial_world: np.ndarray, camera_pos_world: np.ndarray) -> np.ndarray:
-        return completer(partial_world).merged_world
+    def run(partial_world: np.ndarray, camera_pos_world: np.ndarray) -> CompletionResult:
+        return completer(partial_world)
 
     return run
 
 
 def view_metrics(
-    proposal_world: np.ndarray, gt_world: np.ndarray, partial_world: np.ndarray
+    proposal: CompletionResult, gt_world: np.ndarray, partial_world: np.ndarray
 ) -> dict[str, float]:
-    """The METRICS of one proposal against the GT, both in the partial's normalised frame."""
+    """The METRICS of one proposal against the GT: Chamfer and F-score of the merged cloud in the
+    partial's normalised frame, surface accuracy of the predicted points in mm."""
     norm = fit_partial(partial_world)
-    pred, gt = norm.apply(proposal_world), norm.apply(gt_world)
+    pred, gt = norm.apply(proposal.merged_world), norm.apply(gt_world)
+    accuracy = surface_accuracy(proposal.predicted_world, partial_world, gt_world)
     return {
         "cd_l2_x1000": 1000.0 * chamfer_distance_np(pred, gt, "l2"),
         "cd_l1_x1000": 1000.0 * chamfer_distance_np(pred, gt, "l1"),
         "fscore_0.01": fscore_np(pred, gt, FSCORE_THRESHOLD),
+        **accuracy.columns(),
     }
 
 
@@ -138,6 +145,12 @@ def evaluate(
     return rows
 
 
+def _nanmean(values: list[float]) -> float:
+    """Mean over the finite values (NaN when there are none: e.g. p90 of no predicted points)."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
+
+
 def per_object(rows: list[dict[str, float | str]]) -> dict[tuple[str, str], dict[str, float]]:
     """(method, object_id) -> mean of each metric over that object's views, plus n_views."""
     groups: dict[tuple[str, str], list[dict[str, float | str]]] = defaultdict(list)
@@ -145,7 +158,7 @@ def per_object(rows: list[dict[str, float | str]]) -> dict[tuple[str, str], dict
         groups[(str(row["method"]), str(row["object_id"]))].append(row)
     return {
         key: {
-            **{m: float(np.mean([float(r[m]) for r in group])) for m in METRICS},
+            **{m: _nanmean([float(r[m]) for r in group]) for m in METRICS},
             "n_views": float(len(group)),
         }
         for key, group in groups.items()
@@ -162,7 +175,7 @@ def mean_over_objects(
         by_method[method].append(values)
     return {
         method: {
-            **{m: float(np.mean([v[m] for v in values])) for m in METRICS},
+            **{m: _nanmean([v[m] for v in values]) for m in METRICS},
             "cd_l2_x1000_median": float(np.median([v["cd_l2_x1000"] for v in values])),
             "n_objects": float(len(values)),
         }

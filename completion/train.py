@@ -63,6 +63,9 @@ class TrainConfig:
     bn_decay_epochs: float = 21.0
     bn_momentum_min: float = 0.01
     loss_kind: ChamferKind = "l1"
+    # A model.pt (completion.train_run.export_checkpoint) whose weights start the run instead of
+    # random ones: fine-tuning. The optimiser and schedules start fresh.
+    init_weights: str | None = None
 
 
 def lr_factor(epoch: int, tc: TrainConfig) -> float:
@@ -105,7 +108,15 @@ def make_state(
     """Fresh model (weights from `seed`, drawn on the CPU, then moved to `device`), AdamW and the
     lr schedule."""
     torch.manual_seed(seed)
-    model = CompletionNet(config).to(device)
+    model = CompletionNet(config)
+    if tc.init_weights is not None:
+        init = load_checkpoint(tc.init_weights)
+        if CompletionConfig.from_dict(init["config"]) != config:
+            raise ValueError(f"init weights {tc.init_weights} are of another network config")
+        # Exported weights are fp16 (train_run.export_checkpoint): back to fp32, counters as is.
+        weights = init["model"].items()
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in weights})
+    model = model.to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda e: lr_factor(e, tc))
     return TrainState(model, optimizer, scheduler, 0)

@@ -21,7 +21,7 @@ from torch.utils.data import ConcatDataset, Dataset
 from completion.config import CompletionConfig
 from completion.dataset import NpzShardDataset
 from completion.normalize import GtNormMode
-from completion.train import CHECKPOINT, load_checkpoint, train
+from completion.train import CHECKPOINT, TrainConfig, load_checkpoint, train
 
 
 class InMemoryPairs(Dataset):
@@ -81,6 +81,7 @@ def run_training(
     export_dir: Path | None = None,
     log: Callable[[str], None] = print,
     device: str = "cpu",
+    train_config: TrainConfig | None = None,
 ) -> Path | None:
     """Train on the train-split folders `data_dirs` until `epochs` epochs are done in total (or the
     time budget, minutes, ends the run); checkpoint and log.csv in `out_dir`. Returns the exported
@@ -91,7 +92,17 @@ def run_training(
     # One train() call per epoch: each resumes from the last checkpoint, so the time budget can
     # stop between epochs without changing what an uninterrupted run computes.
     for epoch in range(1, epochs + 1):
-        train(dataset, config, out_dir, epoch, batch_size, seed, resume=True, device=device)
+        train(
+            dataset,
+            config,
+            out_dir,
+            epoch,
+            batch_size,
+            seed,
+            resume=True,
+            train_config=train_config,
+            device=device,
+        )
         now = time.perf_counter()
         minutes, epoch_minutes = (now - start) / 60.0, (now - last) / 60.0
         last = now

@@ -217,7 +217,8 @@ def _batch_scorer(
 
         return antipodal
     assert classifier is not None
-    occlusion = OcclusionMap(cloud.points_world, camera_pos_world, cfg.voxel_m)
+    # What is hidden is decided by what the camera saw, not by points a completion added.
+    occlusion = OcclusionMap(cloud.seen_points(), camera_pos_world, cfg.voxel_m)
     scorer = cached_scorer(classifier, cfg.cnn_dtype)
 
     def cnn(cands: HandCandidates) -> tuple[np.ndarray, float, float]:
@@ -352,12 +353,13 @@ def _preprocess(
     camera_pos_world: np.ndarray,
     cfg: DetectorConfig,
     timings: dict[str, float],
+    seen: np.ndarray | None = None,
 ) -> tuple[Cloud, DetectionDiagnostics]:
     points = np.asarray(points_world, dtype=float)
     diag = DetectionDiagnostics(points_in=len(points))
     t0 = time.perf_counter()
     workspace = None if cfg.workspace is None else np.asarray(cfg.workspace, dtype=float)
-    cloud = preprocess(points, camera_pos_world, workspace, cfg.voxel_m, cfg.normal_radius_m)
+    cloud = preprocess(points, camera_pos_world, workspace, cfg.voxel_m, cfg.normal_radius_m, seen)
     timings["preprocess"] = time.perf_counter() - t0
     diag.points_after_preprocess = len(cloud)
     return cloud, diag
@@ -393,9 +395,13 @@ def detect(
     cfg: DetectorConfig = DetectorConfig(),
     classifier: LeNet | None = None,
     hand: HandGeometry | None = None,
+    seen: np.ndarray | None = None,
 ) -> DetectionResult:
     """Detect grasps on a world-frame cloud (N, 3) seen from camera_pos_world (3,).
 
+    seen: (N,) bool, True for the points the camera observed, False for points a completion
+    added; None (GPD's view): all observed. With it, added points get outward normals and the
+    grasp images' occlusion channel comes from the observed points only (preprocess.Cloud).
     Returns at most cfg.num_selected grasps, best first; an empty list comes with
     diagnostics.reason. Deterministic for a given cfg.seed, whatever cfg.workers.
     """
@@ -415,7 +421,7 @@ def detect(
         )
     hand = hand or HandGeometry.robotiq_2f85()
     timings = {"preprocess": 0.0, "candidates": 0.0, "images": 0.0, "scoring": 0.0}
-    cloud, diag = _preprocess(points_world, camera_pos_world, cfg, timings)
+    cloud, diag = _preprocess(points_world, camera_pos_world, cfg, timings, seen)
     camera = np.asarray(camera_pos_world, float)
     cands, counts, scores = _search_and_score(cloud, camera, cfg, hand, classifier, timings)
     _set_counts(diag, counts)
@@ -440,11 +446,26 @@ def detect(
 
 @dataclass
 class GPDDetector:
-    """detect() bound to a configuration (and classifier), usable as a Detector."""
+    """detect() bound to a configuration (and classifier), usable as a Detector.
+
+    use_seen: pass detect() the flags of which points the camera saw when the caller has them
+    (a completed cloud); False treats every point as observed, as GPD does.
+    """
 
     cfg: DetectorConfig = field(default_factory=DetectorConfig)
     classifier: LeNet | None = None
     hand: HandGeometry = field(default_factory=HandGeometry.robotiq_2f85)
+    use_seen: bool = False
+
+    def detect(
+        self,
+        points_world: np.ndarray,
+        camera_pos_world: np.ndarray,
+        seen: np.ndarray | None = None,
+    ) -> DetectionResult:
+        """detect() with this detector's settings; `seen` is used only when use_seen."""
+        seen = seen if self.use_seen else None
+        return detect(points_world, camera_pos_world, self.cfg, self.classifier, self.hand, seen)
 
     def __call__(self, points_world: np.ndarray, camera_pos_world: np.ndarray) -> list[Grasp]:
-        return detect(points_world, camera_pos_world, self.cfg, self.classifier, self.hand).grasps
+        return self.detect(points_world, camera_pos_world).grasps

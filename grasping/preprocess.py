@@ -17,10 +17,20 @@ _CELLS_PER_RADIUS = 3
 
 @dataclass(frozen=True)
 class Cloud:
-    """Preprocessed cloud: points_world (N, 3) and unit normals_world (N, 3) facing the camera."""
+    """Preprocessed cloud: points_world (N, 3) and unit normals_world (N, 3) facing the camera.
+
+    seen (N,) bool, or None when unknown (every point counts as seen): which voxels hold a point
+    the camera observed; the others were added by a completion, and their normals face away
+    from the cloud's centroid instead of towards the camera.
+    """
 
     points_world: np.ndarray
     normals_world: np.ndarray
+    seen: np.ndarray | None = None
+
+    def seen_points(self) -> np.ndarray:
+        """The points the camera observed (all of them when `seen` is None)."""
+        return self.points_world if self.seen is None else self.points_world[self.seen]
 
     def __len__(self) -> int:
         return len(self.points_world)
@@ -39,16 +49,17 @@ def drop_invalid(points_world: np.ndarray) -> np.ndarray:
     return p[np.all(np.isfinite(p), axis=1)]
 
 
-def crop_workspace(points_world: np.ndarray, workspace: np.ndarray | None) -> np.ndarray:
-    """Keep points inside the world box workspace = [[xmin, ymin, zmin], [xmax, ymax, zmax]] (m)."""
-    p = _as_points(points_world)
-    if workspace is None:
-        return p
+def _inside(p: np.ndarray, workspace: np.ndarray) -> np.ndarray:
     ws = np.asarray(workspace, dtype=float)
     if ws.shape != (2, 3) or np.any(ws[0] > ws[1]):
         raise ValueError(f"workspace must be [[xmin, ymin, zmin], [xmax, ymax, zmax]], got {ws}")
-    inside = np.all((p >= ws[0]) & (p <= ws[1]), axis=1)
-    return p[inside]
+    return np.all((p >= ws[0]) & (p <= ws[1]), axis=1)
+
+
+def crop_workspace(points_world: np.ndarray, workspace: np.ndarray | None) -> np.ndarray:
+    """Keep points inside the world box workspace = [[xmin, ymin, zmin], [xmax, ymax, zmax]] (m)."""
+    p = _as_points(points_world)
+    return p if workspace is None else p[_inside(p, workspace)]
 
 
 def _cell_moments(points: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -113,16 +124,50 @@ def estimate_normals(
     return normals
 
 
+def _seen_voxels(
+    points_world: np.ndarray, seen: np.ndarray, workspace: np.ndarray | None, voxel_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """drop_invalid + crop_workspace + voxel_downsample, carrying the per-point `seen` flags: a
+    voxel is seen when any of its points is. Returns (voxel centroids (M, 3), seen (M,))."""
+    p = _as_points(points_world)
+    flags = np.asarray(seen, dtype=bool).reshape(-1)
+    if flags.shape != (len(p),):
+        raise ValueError(f"seen must have one flag per point ({len(p)}), got {flags.shape}")
+    keep = np.all(np.isfinite(p), axis=1)
+    if workspace is not None:
+        keep &= _inside(p, workspace)
+    p, flags = p[keep], flags[keep]
+    if len(p) == 0:
+        return p, flags
+    cell, moments = _cell_moments(p, voxel_m)
+    seen_voxel = np.bincount(cell, weights=flags, minlength=len(moments)) > 0
+    return moments[:, 1:4] / moments[:, :1], seen_voxel
+
+
 def preprocess(
     points_world: np.ndarray,
     camera_pos_world: np.ndarray,
     workspace: np.ndarray | None = None,
     voxel_m: float = 0.003,
     normal_radius_m: float = 0.03,
+    seen: np.ndarray | None = None,
 ) -> Cloud:
-    """GPD preprocessing: drop NaN/inf, crop to the workspace, voxelise, camera-facing normals."""
+    """GPD preprocessing: drop NaN/inf, crop to the workspace, voxelise, camera-facing normals.
+
+    seen: (N,) bool per input point, True where the camera observed it (None: all observed, as
+    GPD assumes). Unseen points (added by a completion) get normals facing away from the cloud's
+    centroid: the camera never saw their side, so facing it would point them into the object.
+    """
     cam = np.asarray(camera_pos_world, dtype=float).reshape(-1)
     if cam.shape != (3,) or not np.all(np.isfinite(cam)):
         raise ValueError(f"camera_pos_world must be 3 finite numbers, got {camera_pos_world!r}")
-    p = voxel_downsample(crop_workspace(drop_invalid(points_world), workspace), voxel_m)
-    return Cloud(points_world=p, normals_world=estimate_normals(p, cam, normal_radius_m))
+    if seen is None:
+        p = voxel_downsample(crop_workspace(drop_invalid(points_world), workspace), voxel_m)
+        return Cloud(points_world=p, normals_world=estimate_normals(p, cam, normal_radius_m))
+    p, seen_voxel = _seen_voxels(points_world, seen, workspace, voxel_m)
+    normals = estimate_normals(p, cam, normal_radius_m)
+    if len(p):
+        outward = p - p.mean(axis=0)
+        flip = ~seen_voxel & (np.einsum("ij,ij->i", normals, outward) < 0)
+        normals[flip] *= -1
+    return Cloud(points_world=p, normals_world=normals, seen=seen_voxel)

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 TRAIN_FLAGS = ["--config", "small", "--variant", "D", "--epochs", "1", "--batch-size", "1"]
 TRAIN_FLAGS += ["--seed", "0", "--threads", "1"]
 GEN_FLAGS = ["--views-per-object", "1", "--holdout-views", "0", "--holdout-model-views", "0"]
-GEN_FLAGS += ["--seed", "0"]
+GEN_FLAGS += ["--seed", "1000"]
 
 
 def test_help_lists_the_three_steps(capsys) -> None:
@@ -39,6 +39,11 @@ def test_help_lists_the_three_steps(capsys) -> None:
         (["eval", "table", "--out", "{tmp}"], "rows step first"),
         (["generate", *GEN_FLAGS, "--splits", "tran"], "unknown splits"),
         (["generate", *GEN_FLAGS, "--objects", "no_such_thing"], "no_such_thing"),
+        (["generate", *GEN_FLAGS[:-1], "0"], "is a benchmark seed"),
+        (
+            ["train", "--data", "{tmp}", "--out", "{tmp}/r", *TRAIN_FLAGS, "--init-weights", "x"],
+            "x",
+        ),
     ],
 )
 def test_bad_input_exits_2_with_a_message(tmp_path, capsys, argv, message) -> None:
@@ -69,7 +74,7 @@ def test_script_entry_point_reports_bad_input_the_same_way(tmp_path, capsys) -> 
 def test_generate_train_eval_tiny_run(tmp_path, capsys) -> None:
     data, run, ckpt, res = (tmp_path / n for n in ("data", "run", "ckpt", "res"))
     gen = ["--views-per-object", "1", "--holdout-views", "1", "--holdout-model-views", "1"]
-    gen += ["--seed", "3", "--objects", "009_gelatin_box,011_banana", "--out", str(data)]
+    gen += ["--seed", "1003", "--objects", "009_gelatin_box,011_banana", "--out", str(data)]
     assert main(["completion", "generate", *gen]) == 0
     manifest = json.loads((data / "manifest.json").read_text())
     assert {s: manifest["splits"][s]["count"] for s in manifest["splits"]} == {

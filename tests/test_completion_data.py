@@ -11,7 +11,13 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from benchmark.completion_data import ViewSampling, generate, look_at, sample_viewpoint
+from benchmark.completion_data import (
+    CompletionDataConfig,
+    ViewSampling,
+    generate,
+    look_at,
+    sample_viewpoint,
+)
 from completion.dataset import NpzShardDataset
 from completion.evaluate import (
     evaluate,
@@ -27,16 +33,17 @@ from completion.pointops import chamfer_distance_np
 OBJECT = "009_gelatin_box"
 
 
-def _generate(out, ycb_root):
+def _generate(out, ycb_root, viewpoints="free"):
     return generate(
         out,
         2,
         1,
-        seed=3,
+        seed=1003,
         objects=[OBJECT],
         holdout_model_views=0,
         progress=False,
         ycb_root=ycb_root,
+        config=CompletionDataConfig(viewpoints=viewpoints),
     )
 
 
@@ -66,7 +73,7 @@ def test_partial_points_lie_on_the_gt_surface(dataset) -> None:
 def test_manifest_counts_and_views_file(dataset) -> None:
     out, path = dataset
     manifest = json.loads(path.read_text())
-    assert manifest["seed"] == 3
+    assert manifest["seed"] == 1003
     assert manifest["config"]["n_partial"] == 2048
     for split, n in (("train", 2), ("holdout_views", 1)):
         info = manifest["splits"][split]["objects"][OBJECT]
@@ -78,7 +85,7 @@ def test_manifest_counts_and_views_file(dataset) -> None:
             rows = list(csv.DictReader(f))
         assert [r["object_id"] for r in rows] == [OBJECT] * n
     assert "holdout_models" not in manifest["splits"]
-    assert manifest["splits"]["holdout_views"]["objects"][OBJECT]["pose_seed"] == 4
+    assert manifest["splits"]["holdout_views"]["objects"][OBJECT]["pose_seed"] == 1004
 
 
 def test_camera_positions_lie_on_the_cap(dataset) -> None:
@@ -127,3 +134,34 @@ def test_evaluate_is_finite_and_matches_a_direct_chamfer(dataset) -> None:
     assert means["none"]["n_objects"] == 1
     expected = np.mean([r["cd_l2_x1000"] for r in rows if r["method"] == "none"])
     assert means["none"]["cd_l2_x1000"] == pytest.approx(expected)
+
+
+def test_benchmark_viewpoints_are_the_trials_own_observation(tmp_path, ycb_root) -> None:
+    from assets.ycb.build import build_object
+    from assets.ycb.catalog import load_catalog
+    from benchmark.capture import World
+    from benchmark.seeding import Stage, trial_rng
+    from completion.api import sample_input
+
+    _generate(tmp_path, ycb_root, viewpoints="benchmark")
+    partial, gt = _arrays(tmp_path / "train")
+    views = list(iter_views(tmp_path / "train"))
+    assert len(views) == 2 and gt.shape == (2, 8192, 3)
+    # One camera for every view: the wrist camera at the observation pose.
+    np.testing.assert_allclose(views[0].camera_pos_world, views[1].camera_pos_world)
+    # Pose 1 of seed 1003 is exactly what a benchmark trial at that seed and pose would see.
+    built = build_object(load_catalog(ycb_root).resolve(OBJECT))
+    with World(built) as world:
+        snap = world.snapshot(1, 1003)
+    expected = sample_input(
+        snap.perception.object_cloud.points_world,
+        2048,
+        256,
+        trial_rng(1003, OBJECT, 1, Stage.COMPLETION),
+    )
+    np.testing.assert_allclose(partial[1], expected.astype(np.float32))
+
+
+def test_data_seeds_are_never_benchmark_seeds(tmp_path) -> None:
+    with pytest.raises(ValueError, match="is a benchmark seed"):
+        generate(tmp_path, 1, 0, seed=0, objects=[OBJECT], progress=False)

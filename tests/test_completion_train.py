@@ -84,3 +84,26 @@ def test_resumed_training_equals_uninterrupted(tmp_path: Path) -> None:
     assert bn and all(m.momentum == pytest.approx(0.9 * 0.5 ** (1 / 21)) for m in bn)
     with pytest.raises(ValueError, match="different config"):
         train(ds, MICRO.with_variant("A"), tmp_path / "b", epochs=3, batch_size=4, seed=3)
+
+
+def test_fine_tuning_starts_from_the_given_weights(tmp_path: Path) -> None:
+    from completion.train import make_state
+    from completion.train_run import export_checkpoint
+
+    rng = np.random.default_rng(2)
+    write_shards(tmp_path / "data", _pairs(4, rng), frame="world")
+    ds = NpzShardDataset(tmp_path / "data")
+    train(ds, MICRO, tmp_path / "base", epochs=1, batch_size=4, seed=5)
+    init = export_checkpoint(tmp_path / "base", [tmp_path / "data"], tmp_path / "export")
+    tc = TrainConfig(init_weights=str(init), lr=1e-4)
+    start = make_state(MICRO, tc, seed=9).model.state_dict()
+    exported = load_checkpoint(init)["model"]
+    for key, value in exported.items():
+        torch.testing.assert_close(start[key], value.to(start[key].dtype), rtol=0, atol=0, msg=key)
+    tuned = train(ds, MICRO, tmp_path / "tuned", epochs=1, batch_size=4, seed=9, train_config=tc)
+    assert load_checkpoint(tmp_path / "tuned" / "checkpoint.pt")["train_config"]["init_weights"]
+    assert not torch.equal(
+        tuned.state_dict()["grouper.input_conv.weight"], start["grouper.input_conv.weight"]
+    )
+    with pytest.raises(ValueError, match="another network config"):
+        make_state(MICRO.with_variant("A"), tc, seed=9)

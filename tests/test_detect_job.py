@@ -10,6 +10,7 @@ import pytest
 from benchmark import detect_job
 from benchmark.capture import resolve_and_build
 from benchmark.cli import main
+from benchmark.methods import ORACLE_OBSERVED, ORACLE_PREDICTED
 from grasping.detector import DetectorConfig
 
 
@@ -47,7 +48,7 @@ def test_cnn_on_the_oracle_cloud_uses_the_shipped_classifier(tmp_path, ycb_root)
     b = detect_job.run_detect_job(built, 1, seed=3, cloud="oracle", config=cfg)
     assert a["grasps"] and a["grasps"] == b["grasps"]
     assert all(g["source"] == "gpd-cnn" for g in a["grasps"])
-    assert a["num_points"] == detect_job.ORACLE_POINTS
+    assert a["num_points"] == ORACLE_PREDICTED + ORACLE_OBSERVED
 
 
 def test_complete_without_checkpoint_says_what_to_do(tmp_path, monkeypatch, capsys):

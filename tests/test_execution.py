@@ -17,11 +17,8 @@ from assets.kinova_gen3.robot import (
     RIGHT_PADS,
     TCP_SITE,
 )
-from benchmark.execution import (
-    GraspExecutor,
-    object_surface_points,
-    run_grasp_job,
-)
+from benchmark.execution import GraspExecutor, run_grasp_job
+from benchmark.ground_truth import object_surface_points
 from benchmark.ik import GraspIk, GraspPlan, Infeasible, flipped
 from benchmark.oracle import oracle_grasps
 from benchmark.scene import ObjectPose, Scene
@@ -150,7 +147,7 @@ def test_physics_blow_up_is_reported_unstable(box_mjcf: Path) -> None:
 
 def test_oracle_closes_across_the_narrow_side(box_mjcf: Path) -> None:
     scene = _settled_scene(box_mjcf)
-    points, normals = object_surface_points(scene, 6000, np.random.default_rng(0))
+    points, normals = object_surface_points(scene, 6000, np.random.default_rng(0), "hulls")
     grasps = oracle_grasps(points, normals, scene.config.table_top_z)
     best = grasps[0]
     assert best.rank == 0 and best.source == "oracle"

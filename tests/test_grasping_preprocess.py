@@ -38,3 +38,36 @@ def test_normals_follow_a_tilted_plane():
     pts = _plane() @ rot.T
     n = estimate_normals(pts, pts.mean(axis=0) + rot[:, 2], 0.03)
     np.testing.assert_allclose(n @ rot[:, 2], 1.0, atol=1e-9)
+
+
+def _sphere(n: int, radius: float = 0.05) -> np.ndarray:
+    v = np.random.default_rng(0).normal(size=(n, 3))
+    return np.array([0.5, 0.0, 0.1]) + radius * v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def test_unseen_points_get_outward_normals_and_seen_ones_face_the_camera():
+    points = _sphere(20_000)
+    camera = np.array([0.5, 0.0, 0.6])  # above: it sees the upper half
+    seen = points[:, 2] > 0.1
+    cloud = preprocess(points, camera, voxel_m=0.003, seen=seen)
+    outward = cloud.points_world - np.array([0.5, 0.0, 0.1])
+    dots = np.einsum("ij,ij->i", cloud.normals_world, outward)
+    assert cloud.seen is not None and 0.3 < cloud.seen.mean() < 0.7
+    assert (dots[~cloud.seen] > 0).all()  # outward, although they face away from the camera
+    plain = preprocess(points, camera, voxel_m=0.003)
+    assert (np.einsum("ij,ij->i", plain.normals_world, outward)[~cloud.seen] < 0).mean() > 0.9
+    np.testing.assert_array_equal(cloud.points_world, plain.points_world)
+    np.testing.assert_array_equal(cloud.normals_world[cloud.seen], plain.normals_world[cloud.seen])
+    assert len(cloud.seen_points()) == cloud.seen.sum()
+
+
+def test_all_seen_is_plain_gpd_preprocessing():
+    points = _sphere(5000)
+    points[::50] = np.nan
+    camera = np.array([0.5, 0.0, 0.6])
+    box = np.array([[0.0, -1.0, 0.08], [1.0, 1.0, 1.0]])
+    plain = preprocess(points, camera, box, 0.003)
+    flagged = preprocess(points, camera, box, 0.003, seen=np.ones(len(points), bool))
+    np.testing.assert_array_equal(plain.points_world, flagged.points_world)
+    np.testing.assert_array_equal(plain.normals_world, flagged.normals_world)
+    assert plain.seen is None and flagged.seen.all()

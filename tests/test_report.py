@@ -90,3 +90,19 @@ def test_paired_test_pairs_by_trial_and_skips_errors() -> None:
     # The error pair (b, 2) is left out; discordant: a1, a2, b0 for completion, a3 for gpd.
     assert (test.n_pairs, test.only_baseline, test.only_method) == (6, 1, 3)
     assert test.p_value == pytest.approx(mcnemar_exact(1, 3))
+
+
+def test_score_auc_ranks_the_executed_grasps() -> None:
+    from benchmark.report import score_auc
+
+    rows = [
+        {"method": "m", "reason": "", "success": 1, "grasp_score": 3.0},
+        {"method": "m", "reason": "", "success": 1, "grasp_score": 2.0},
+        {"method": "m", "reason": "missed", "success": 0, "grasp_score": 1.0},
+        {"method": "m", "reason": "infeasible", "success": 0, "grasp_score": ""},
+        {"method": "r", "reason": "missed", "success": 0, "grasp_score": 5.0},
+        {"method": "r", "reason": "", "success": 1, "grasp_score": 4.0},
+    ]
+    auc = score_auc(pd.DataFrame(rows), ["m", "r"]).set_index("method")
+    assert auc.loc["m", "auc"] == 1.0 and auc.loc["m", "executed"] == 3
+    assert auc.loc["r", "auc"] == 0.0

@@ -74,13 +74,19 @@ def test_tiny_run_writes_all_outputs(tiny_run: Path) -> None:
     ok = trials[trials["method"] != "broken"]
     assert (ok["reason"] != "error").all(), ok["message"].tolist()
     assert (ok["n_points_partial"].astype(int) > 500).all()
-    assert (trials.loc[trials["method"] == "gpd+oracle", "n_points_completed"] == "8192").all()
+    oracle = trials[trials["method"] == "gpd+oracle"]
+    assert (oracle["n_points_completed"] == "8192").all()
+    # The oracle samples the visual mesh: its points lie on the surface it is scored against.
+    assert (oracle["completion_p90_mm"].astype(float) < 1.5).all()
+    assert (oracle["completion_coverage_5mm"].astype(float) > 0.99).all()
+    assert (trials.loc[trials["method"] == "gpd", "completion_p90_mm"] == "").all()
     for name in ("summary.csv", "summary.md", "summary.png", "run.json"):
         assert (tiny_run / name).stat().st_size > 0
     summary = pd.read_csv(tiny_run / "summary.csv")
     assert set(summary["object"]) == {"Avg", "jello"}
     md = (tiny_run / "summary.md").read_text()
     assert "| Method | Avg | jello |" in md and "McNemar" in md
+    assert "## Completion accuracy" in md and "| gpd+oracle | 0." in md
     meta = json.loads((tiny_run / "run.json").read_text())
     assert meta["status"] == "complete"
     assert meta["fingerprint"]["detector"]["scorer"] in ("cnn", "antipodal")
@@ -195,3 +201,53 @@ def test_own_checkpoint_plug_in(tmp_path: Path) -> None:
     method.check_artefacts()  # the shipped checkpoint exists
     with pytest.raises(MethodError, match="missing.pt"):
         network_method("x", tmp_path / "missing.pt").check_artefacts()
+
+
+def test_benchmark_seeds_exclude_the_data_seeds() -> None:
+    with pytest.raises(RunError, match="reserved for training data"):
+        _config(seed=1000)
+
+
+def test_oracle_names_resolve_to_surfaces_and_noise() -> None:
+    from benchmark.methods import BUILTIN_METHODS, oracle_method
+
+    assert {"gpd+oracle", "gpd+oracle-hulls"} <= set(BUILTIN_METHODS)
+    for name, surface, noise in (
+        ("gpd+oracle", "visual", 0.0),
+        ("gpd+oracle-hulls", "hulls", 0.0),
+        ("gpd+oracle@3mm", "visual", 0.003),
+        ("gpd+oracle-hulls@0.5mm", "hulls", 0.0005),
+    ):
+        factory = resolve_method(name).completer_factory
+        assert (factory.keywords["surface"], factory.keywords["noise_m"]) == (surface, noise)
+    assert oracle_method("gpd+oracle@xmm") is None
+    with pytest.raises(MethodError, match="oracle@<sigma>mm"):
+        resolve_method("gpd+oracle@3")
+
+
+def test_oracle_noise_has_the_given_sigma() -> None:
+    import numpy as np
+
+    from benchmark.methods import CompletionContext, OracleCompleter
+
+    truth = np.random.default_rng(0).random((6144, 3))
+    context = CompletionContext(
+        np.zeros(3), np.random.default_rng(1), lambda n, surface: truth[:n], view=None
+    )
+    partial = np.random.default_rng(2).random((3000, 3))
+    clean = OracleCompleter(context).__call__(partial)
+    np.testing.assert_array_equal(clean.predicted_world, truth)
+    noisy = OracleCompleter(context, noise_m=0.003)(partial)
+    assert np.std(noisy.predicted_world - truth) == pytest.approx(0.003, rel=0.02)
+    assert len(noisy.observed_world) == 2048
+
+
+def test_a_changed_checkpoint_refuses_to_resume_its_method(tmp_path: Path) -> None:
+    from benchmark.runner import _check_compatible
+
+    before = {"fingerprint": {}, "artefacts_sha256": {"m": {"a.pt": "1" * 64}}}
+    _check_compatible(before, {}, {"m": {"a.pt": "1" * 64}, "new": {"b.pt": "2" * 64}})
+    with pytest.raises(RunError, match="a.pt \\(used by m\\) changed"):
+        _check_compatible(before, {}, {"m": {"a.pt": "3" * 64}})
+    with pytest.raises(RunError, match="now loads"):
+        _check_compatible(before, {}, {"m": {"b.pt": "2" * 64}})

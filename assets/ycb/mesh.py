@@ -34,8 +34,11 @@ def clean_mesh(mesh: trimesh.Trimesh, min_component_faces: int) -> trimesh.Trime
     return out
 
 
-def sample_surface(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> np.ndarray:
-    """n points (n, 3) uniformly by area on the mesh surface, in the mesh's frame (meters)."""
+def sample_surface_faces(
+    mesh: trimesh.Trimesh, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """n points (n, 3) uniformly by area on the mesh surface (mesh frame, m) and the index of the
+    face each lies on (n,)."""
     tris = mesh.triangles
     area = mesh.area_faces
     face = rng.choice(len(tris), size=n, p=area / area.sum())
@@ -43,4 +46,9 @@ def sample_surface(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> n
     flip = u + v > 1.0
     u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
     t = tris[face]
-    return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+    return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0]), face
+
+
+def sample_surface(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n points (n, 3) uniformly by area on the mesh surface, in the mesh's frame (meters)."""
+    return sample_surface_faces(mesh, n, rng)[0]
