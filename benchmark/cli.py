@@ -15,6 +15,7 @@ from assets.kinova_gen3.robot import MenagerieError
 from assets.ycb.catalog import UnknownObjectError, YcbNotFoundError
 from assets.ycb.cli import add_subcommands as add_asset_subcommands
 from assets.ycb.download import YcbDownloadError
+from assets.ycb.mesh import MeshFileError
 from benchmark.completion_cli import add_subcommands as add_completion_subcommands
 
 
@@ -306,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 _USER_ERRORS: tuple[type[BaseException], ...] = (
     UsageError,
+    MeshFileError,
     UnknownObjectError,
     YcbNotFoundError,
     YcbDownloadError,

@@ -113,7 +113,8 @@ class Method:
     artefacts: dict[str, str] = field(default_factory=dict)
 
     def check_artefacts(self) -> None:
-        """Raise MethodError naming each missing file and the command that makes it."""
+        """Raise MethodError naming each missing file and the command that makes it, or a torch
+        file (.pt) that does not load (truncated, or not a checkpoint), before any trial runs."""
         missing = [
             f"{path} (make it with: {cmd})"
             for path, cmd in self.artefacts.items()
@@ -121,6 +122,21 @@ class Method:
         ]
         if missing:
             raise MethodError(f"method {self.name!r} needs missing files: " + "; ".join(missing))
+        for path, cmd in self.artefacts.items():
+            if Path(path).suffix == ".pt":
+                _check_loads(self.name, Path(path), cmd)
+
+
+def _check_loads(method: str, path: Path, command: str) -> None:
+    import torch
+
+    try:
+        torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # any failure to unpickle means the same to the user
+        raise MethodError(
+            f"method {method!r}: {path} does not load ({type(exc).__name__}: {exc}); it is "
+            f"truncated or not a checkpoint: make it again with: {command}"
+        ) from None
 
 
 # --- the shared detector ---------------------------------------------------------------------
@@ -314,7 +330,17 @@ def _load_factory(target: str, name: str) -> Callable[[], Any]:
 
 
 def _from_factory(name: str, factory: Callable[[], Any]) -> Method:
-    made = factory()
+    if not callable(factory):
+        raise MethodError(
+            f"method {name!r}: {factory!r} is not callable: point NAME=module:factory at a "
+            "function that returns a Method or a (completer, detector) pair"
+        )
+    try:
+        made = factory()
+    except Exception as exc:
+        raise MethodError(
+            f"method {name!r}: its factory raised {type(exc).__name__}: {exc}"
+        ) from exc
     if isinstance(made, Method):
         return dataclasses.replace(made, name=name)
     if isinstance(made, tuple) and len(made) == 2:

@@ -421,7 +421,12 @@ def run_benchmark(
 
     build_objects(specs, config.cache_dir, config.world.build, progress=progress)
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunError(
+            f"--out {out_dir}: cannot create it ({exc.strerror}): give a writable folder"
+        ) from None
     with _folder_lock(out_dir):
         return _run_locked(out_dir, config, progress, argv, t_start, specs, methods)
 

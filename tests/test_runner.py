@@ -251,3 +251,23 @@ def test_a_changed_checkpoint_refuses_to_resume_its_method(tmp_path: Path) -> No
         _check_compatible(before, {}, {"m": {"a.pt": "3" * 64}})
     with pytest.raises(RunError, match="now loads"):
         _check_compatible(before, {}, {"m": {"b.pt": "2" * 64}})
+
+
+def test_bad_plug_ins_checkpoints_and_folders_are_one_line_errors(tmp_path: Path) -> None:
+    with pytest.raises(MethodError, match="is not callable"):
+        resolve_method("x=os:path")
+    truncated = tmp_path / "model.pt"
+    truncated.write_bytes(COMPLETION_CHECKPOINT.read_bytes()[:1000])
+    with pytest.raises(MethodError, match="does not load.*truncated"):
+        network_method("mine", truncated).check_artefacts()
+    with pytest.raises(RunError, match="cannot create it"):
+        run_benchmark(Path("/proc/no/such/run"), _config(methods=("gpd",)), progress=False)
+
+
+def test_a_truncated_mesh_file_says_what_to_do(tmp_path: Path) -> None:
+    from assets.ycb.mesh import MeshFileError, load_mesh_file
+
+    obj = tmp_path / "textured.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\n")  # cut before the first face
+    with pytest.raises(MeshFileError, match="no triangles.*bench assets fetch"):
+        load_mesh_file(obj)

@@ -7,13 +7,25 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+_REFETCH = "delete it and run `bench assets fetch` (or copy it again from the YCB download)"
+
+
+class MeshFileError(ValueError):
+    """A mesh file without triangles: empty, truncated or not a mesh."""
+
 
 def load_mesh_file(path: Path) -> trimesh.Trimesh:
     """A mesh file as one Trimesh with vertices merged by position (UV seams ignored), in meters.
 
-    Materials are skipped: the YCB textures are not needed and often absent.
+    Materials are skipped: the YCB textures are not needed and often absent. Raises
+    MeshFileError for a file without triangles.
     """
-    loaded = trimesh.load(path, force="mesh", process=False, skip_materials=True)
+    try:
+        loaded = trimesh.load(path, force="mesh", process=False, skip_materials=True)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise MeshFileError(f"{path}: not a readable mesh ({exc}): {_REFETCH}") from None
+    if len(getattr(loaded, "faces", ())) == 0:
+        raise MeshFileError(f"{path} has no triangles (empty or truncated): {_REFETCH}")
     mesh = trimesh.Trimesh(loaded.vertices, loaded.faces, process=False)
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
     return mesh
