@@ -193,6 +193,20 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def _warn_other_versions(out_dir: Path, before: dict[str, str]) -> None:
+    """Tell the user when a resumed folder was made with other package versions: outcomes depend
+    on them (a mujoco minor release flips ~1% of the trials), so the table would mix two."""
+    now = _versions()
+    changed = [f"{k} {before[k]} -> {now[k]}" for k in sorted(before) if before[k] != now.get(k)]
+    if changed:
+        print(
+            f"bench: warning: {out_dir} was made with other versions ({', '.join(changed)}); "
+            "its trials and the new ones may not be comparable (constraints.txt pins the "
+            "versions of the committed results)",
+            file=sys.stderr,
+        )
+
+
 def _fingerprint(config: RunConfig) -> dict[str, Any]:
     """What must be equal for rows of two invocations to share one table."""
     return _jsonable(
@@ -449,6 +463,7 @@ def _run_locked(
     previous = json.loads(run_json.read_text()) if run_json.exists() else {}
     if previous:
         _check_compatible(previous, fingerprint, hashes)
+        _warn_other_versions(out_dir, previous.get("versions", {}))
     log = TrialLog(out_dir / TRIALS_CSV)
     poses = range(config.trials)
     wanted = {(o, p, config.seed, m) for o in object_ids for p in poses for m in names}

@@ -271,3 +271,16 @@ def test_a_truncated_mesh_file_says_what_to_do(tmp_path: Path) -> None:
     obj.write_text("v 0 0 0\nv 1 0 0\n")  # cut before the first face
     with pytest.raises(MeshFileError, match="no triangles.*bench assets fetch"):
         load_mesh_file(obj)
+
+
+def test_resuming_a_folder_made_with_other_versions_warns(tiny_run: Path, tmp_path, capsys) -> None:
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(tiny_run, copy)
+    meta = json.loads((copy / "run.json").read_text())
+    meta["versions"]["mujoco"] = "0.1.0"
+    (copy / "run.json").write_text(json.dumps(meta))
+    outcome = run_benchmark(copy, _config(), progress=False)
+    assert outcome.n_run == 0
+    assert "other versions (mujoco 0.1.0 -> " in capsys.readouterr().err
