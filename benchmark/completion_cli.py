@@ -46,7 +46,11 @@ def add_generate_arguments(parser: argparse.ArgumentParser) -> None:
         help="benchmark: the trial's own wrist view, one per settled pose (default); free: "
         "cameras on a spherical cap around the object, arm hidden",
     )
-    parser.add_argument("--objects", default=None, help="comma-separated ids (default: all)")
+    parser.add_argument(
+        "--objects",
+        default=None,
+        help="all (the benchmark ten), ycb, or names/ids (default: every YCB object and proxy)",
+    )
     parser.add_argument(
         "--splits", default="train,holdout_views,holdout_models", help="comma-separated splits"
     )

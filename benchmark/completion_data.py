@@ -428,7 +428,7 @@ def generate(
     specs = (
         completion_objects(ycb_root)
         if objects is None
-        else list(dict.fromkeys(catalog.resolve(n) for n in objects))
+        else list(dict.fromkeys(catalog.select(",".join(objects))))
     )
     plan = _split_plan(specs, views_per_object, holdout_views, holdout_model_views, seed)
     plan = {k: v for k, v in plan.items() if k in splits}

@@ -5,7 +5,8 @@ when the shipped classifier weights grasping.classifier.DEFAULT_WEIGHTS exist, e
 "antipodal"), so they differ only in the cloud the detector sees:
 
 - `gpd`: the partial (segmented) cloud;
-- `gpd+completion`: the 3DSGrasp network's merged cloud (completion/checkpoints/small/model.pt);
+- `gpd+completion`: the 3DSGrasp network's merged cloud (completion/checkpoints/small_bench/
+  model.pt: the small network fine-tuned on views taken as the benchmark takes them);
 - `gpd+oracle`: a perfect completion, the object's true surface in its settled pose (6144 points
   on the visual mesh, the shape the network is trained to predict, as its PM) merged with the
   observed points (2048, its PP): the upper bound of completion;
@@ -61,10 +62,10 @@ from grasping.detector import Detector, DetectorConfig, GPDDetector
 # The folder holding the project's packages (the checkout, or site-packages for a wheel): paths
 # in run.json are relative to it.
 PACKAGES_ROOT = Path(__file__).resolve().parents[1]
-COMPLETION_CHECKPOINT = CHECKPOINTS_DIR / "small" / "model.pt"
+COMPLETION_CHECKPOINT = CHECKPOINTS_DIR / "small_bench" / "model.pt"
 COMPLETION_COMMAND = (
-    "bench completion train ... --export completion/checkpoints/small "
-    "(the full command is in completion/checkpoints/small/README.md)"
+    "bench completion train ... --export completion/checkpoints/small_bench "
+    "(the full command is in completion/checkpoints/small_bench/README.md)"
 )
 ENTRY_POINT_GROUP = "sim3dsgrasp.methods"
 # The paper's sizes: PP = 2048 observed points, PM = 6144 predicted ones.

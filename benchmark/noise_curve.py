@@ -18,6 +18,7 @@ from benchmark.methods import oracle_noise_mm
 from benchmark.report import BASELINE, wilson_interval
 from completion.metrics import ACCURACY_FIELDS
 
+X_MAX_MM = 12.0  # the figure's x range: the curve and any completer worth plotting on it
 CURVE_COLUMNS = (
     "method",
     "oracle_sigma_mm",
@@ -121,24 +122,29 @@ def plot_curve(table: pd.DataFrame, path: Path, title: str = "") -> None:
             fontsize=8,
             color="tab:blue",
         )
-    markers = iter("sD^vP*Xh")
+    markers = iter("sD^vP*Xh<>")
+    colors = iter(["tab:red", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"])
     for r in measured.itertuples(index=False):
+        x, label = getattr(r, p90), r.method
+        if x > X_MAX_MM:  # far off the curve: drawn at the right edge, its value in the legend
+            x, label = X_MAX_MM - 0.3, f"{r.method} (p90 {x:.0f} mm, off scale)"
         ax.errorbar(
-            [getattr(r, p90)],
+            [x],
             [100 * r.rate],
             yerr=[[100 * (r.rate - r.ci_low)], [100 * (r.ci_high - r.rate)]],
             marker=next(markers, "o"),
+            color=next(colors, "black"),
             markersize=8,
             capsize=3,
             linestyle="none",
-            label=r.method,
+            label=label,
         )
     ax.set_xlabel(
         "completion error: median over trials of the p90 distance to the true surface (mm)"
     )
     ax.set_ylabel("grasp success (%)")
     ax.set_ylim(0, 100)
-    ax.set_xlim(left=0)
+    ax.set_xlim(0, X_MAX_MM)
     ax.set_title(title or "Grasp success vs completion error", fontsize=10)
     ax.legend(fontsize=7, loc="lower left")
     fig.savefig(path, dpi=130)
