@@ -37,6 +37,7 @@ from assets.ycb.catalog import ObjectSpec
 from benchmark.ground_truth import object_surface_points
 from benchmark.ik import GraspIk, GraspPlan, IkConfig, Infeasible
 from benchmark.oracle import oracle_grasps
+from benchmark.rendering import make_renderer
 from benchmark.scene import Scene, SceneConfig, object_pose
 from grasping.grasp import Grasp
 
@@ -147,7 +148,7 @@ class FrameRecorder:
         azimuth_deg: float = 200.0,
         elevation_deg: float = -15.0,
     ) -> None:
-        self._renderer = mujoco.Renderer(model, height=height, width=width)
+        self._renderer = make_renderer(model, height, width)
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.camera.lookat[:] = lookat

@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 
 from benchmark.observation import Observation  # noqa: E402
 from benchmark.perception import Perception  # noqa: E402
+from benchmark.rendering import make_renderer
 from benchmark.segmentation import mask_from_indices  # noqa: E402
 
 
@@ -82,6 +83,6 @@ def render_overview(
     camera.distance = distance
     camera.azimuth = azimuth
     camera.elevation = elevation
-    with mujoco.Renderer(model, height=size[0], width=size[1]) as renderer:
+    with make_renderer(model, size[0], size[1]) as renderer:
         renderer.update_scene(data, camera=camera)
         return renderer.render().copy()

@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from assets.kinova_gen3.robot import DEPTH_CAMERA
+from benchmark.rendering import make_renderer
 from benchmark.sensor import CameraIntrinsics, D430Config, apply_d430_noise
 
 
@@ -77,7 +78,7 @@ class DepthCamera:
                 f"sensor model assumes f_px = {self.sensor.focal_px:.1f} but camera {camera!r} "
                 f"renders fx = {self.intrinsics.fx:.1f}: give both the same horizontal FOV"
             )
-        self._renderer = mujoco.Renderer(model, height=height, width=width)
+        self._renderer = make_renderer(model, height, width)
 
     def T_world_cam(self, data: mujoco.MjData) -> np.ndarray:
         T = np.eye(4)
