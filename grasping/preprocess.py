@@ -43,12 +43,6 @@ def _as_points(points_world: np.ndarray) -> np.ndarray:
     return p
 
 
-def drop_invalid(points_world: np.ndarray) -> np.ndarray:
-    """Remove rows with NaN or inf (depth holes)."""
-    p = _as_points(points_world)
-    return p[np.all(np.isfinite(p), axis=1)]
-
-
 def _inside(p: np.ndarray, workspace: np.ndarray) -> np.ndarray:
     ws = np.asarray(workspace, dtype=float)
     if ws.shape != (2, 3) or np.any(ws[0] > ws[1]):
@@ -127,8 +121,9 @@ def estimate_normals(
 def _seen_voxels(
     points_world: np.ndarray, seen: np.ndarray, workspace: np.ndarray | None, voxel_m: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """drop_invalid + crop_workspace + voxel_downsample, carrying the per-point `seen` flags: a
-    voxel is seen when any of its points is. Returns (voxel centroids (M, 3), seen (M,))."""
+    """Drop NaN/inf rows (depth holes), crop_workspace and voxel_downsample in one pass, carrying
+    the per-point `seen` flags: a voxel is seen when any of its points is. Returns (voxel
+    centroids (M, 3), seen (M,))."""
     p = _as_points(points_world)
     flags = np.asarray(seen, dtype=bool).reshape(-1)
     if flags.shape != (len(p),):
@@ -161,11 +156,11 @@ def preprocess(
     cam = np.asarray(camera_pos_world, dtype=float).reshape(-1)
     if cam.shape != (3,) or not np.all(np.isfinite(cam)):
         raise ValueError(f"camera_pos_world must be 3 finite numbers, got {camera_pos_world!r}")
-    if seen is None:
-        p = voxel_downsample(crop_workspace(drop_invalid(points_world), workspace), voxel_m)
-        return Cloud(points_world=p, normals_world=estimate_normals(p, cam, normal_radius_m))
-    p, seen_voxel = _seen_voxels(points_world, seen, workspace, voxel_m)
+    flags = np.ones(len(_as_points(points_world)), dtype=bool) if seen is None else seen
+    p, seen_voxel = _seen_voxels(points_world, flags, workspace, voxel_m)
     normals = estimate_normals(p, cam, normal_radius_m)
+    if seen is None:
+        return Cloud(points_world=p, normals_world=normals)
     if len(p):
         outward = p - p.mean(axis=0)
         flip = ~seen_voxel & (np.einsum("ij,ij->i", normals, outward) < 0)
