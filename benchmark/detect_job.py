@@ -22,7 +22,7 @@ from assets.ycb.build import BuiltObject
 from benchmark.capture import World, WorldConfig
 from benchmark.grasp_figure import save_grasps_figure
 from benchmark.methods import COMPLETION_CHECKPOINT, COMPLETION_COMMAND, OracleCompleter
-from benchmark.trial import completion_context
+from benchmark.trial import completion_context, ground_truth_sampler
 from grasping.classifier import LeNet
 from grasping.detector import DetectorConfig, detect
 from grasping.hand import HandGeometry
@@ -93,7 +93,8 @@ def run_detect_job(
         elif cloud == "complete":
             points = _complete(partial.points_world, seed)
         else:
-            context = completion_context(world, snap, seed, camera)
+            truth = ground_truth_sampler(world, snap, seed)
+            context = completion_context(world, snap, seed, camera, truth)
             points = OracleCompleter(context)(partial.points_world).merged_world
         timings["cloud"] = time.perf_counter() - t0
     if len(points) == 0:

@@ -9,9 +9,10 @@ MjData, warm-start included, which continues bit-identically).
 
 from __future__ import annotations
 
+import functools
 import time
 import traceback
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -74,6 +75,8 @@ COLUMNS = (
 )
 
 TrialKey = tuple[str, int, int, str]
+# (n, surface) -> (n, 3) points on the object's true surface (CompletionContext.ground_truth).
+GroundTruth = Callable[[int, Surface], np.ndarray]
 
 
 def trial_key(row: dict[str, Any]) -> TrialKey:
@@ -121,6 +124,7 @@ class Prepared:
     seed: int
     snapshot: Snapshot
     state: mujoco.MjData
+    ground_truth: GroundTruth
 
 
 def _one_line(text: str) -> str:
@@ -164,18 +168,34 @@ def _detect(
     return list(detector(points, camera))[:TOP_K], ""
 
 
-def completion_context(
-    world: World, snapshot: Snapshot, seed: int, camera_pos_world: np.ndarray
-) -> CompletionContext:
-    """What a completer may know in the trial of `snapshot` (world's scene in its settled state):
-    the trial's completion stream, the ground truth on a child stream of it, the depth view."""
-    key = (seed, world.built.spec.id, snapshot.pose.index, Stage.COMPLETION)
+def ground_truth_sampler(world: World, snapshot: Snapshot, seed: int) -> GroundTruth:
+    """(n, surface) -> n read-only points on the object's true surface, drawn from a child of the
+    trial's completion stream (drawing them never shifts that stream). Sampled from the scene in
+    its settled state on the first call and cached: every method of a pose starts from that same
+    state, so they share the samples instead of rebuilding the mesh each."""
+    rng_key = (seed, world.built.spec.id, snapshot.pose.index, Stage.COMPLETION)
     scene = world.scene
 
+    @functools.cache
     def ground_truth(n: int, surface: Surface) -> np.ndarray:
-        # Its own stream (a child of the completion one): drawing it never shifts the other.
-        return object_surface_points(scene, n, trial_rng(*key).spawn(1)[0], surface)[0]
+        points = object_surface_points(scene, n, trial_rng(*rng_key).spawn(1)[0], surface)[0]
+        points.setflags(write=False)
+        return points
 
+    return ground_truth
+
+
+def completion_context(
+    world: World,
+    snapshot: Snapshot,
+    seed: int,
+    camera_pos_world: np.ndarray,
+    ground_truth: GroundTruth,
+) -> CompletionContext:
+    """What a completer may know in the trial of `snapshot` (taken in `world`): the trial's
+    completion stream (a fresh generator per call), the ground truth (ground_truth_sampler), the
+    depth view."""
+    key = (seed, world.built.spec.id, snapshot.pose.index, Stage.COMPLETION)
     obs = snapshot.observation
     K = obs.intrinsics
     view = DepthView(obs.depth_m, K.fx, K.fy, K.cx, K.cy, obs.T_world_cam)
@@ -211,7 +231,8 @@ class TrialRunner:
         mujoco.mj_copyData(state, scene.model, scene.data)
         if self.run_dir is not None:
             self._save_pose(snapshot)
-        return Prepared(pose_index, seed, snapshot, state)
+        truth = ground_truth_sampler(self.world, snapshot, seed)
+        return Prepared(pose_index, seed, snapshot, state, truth)
 
     def run_pose(self, pose_index: int, seed: int, methods: Sequence[str]) -> Iterator[dict]:
         """Rows of `methods` at one pose; an exception becomes that trial's `error` row."""
@@ -293,7 +314,9 @@ class TrialRunner:
         return row
 
     def _context(self, prepared: Prepared, camera: np.ndarray) -> CompletionContext:
-        return completion_context(self.world, prepared.snapshot, prepared.seed, camera)
+        return completion_context(
+            self.world, prepared.snapshot, prepared.seed, camera, prepared.ground_truth
+        )
 
     def _row(
         self, pose_index: int, seed: int, method: str, reason: str = "", message: str = ""
