@@ -33,7 +33,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import coacd
 import mujoco
 import numpy as np
 import trimesh
@@ -43,6 +42,7 @@ from tqdm import tqdm
 from assets.paths import cache_dir
 from assets.ycb import proxies
 from assets.ycb.catalog import ObjectSpec
+from assets.ycb.decomposition import decompose_or_hull
 from assets.ycb.mesh import clean_mesh, load_mesh_file, sample_surface
 
 BUILD_VERSION = 1
@@ -154,24 +154,25 @@ def _file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def decompose(mesh: trimesh.Trimesh, params: BuildParams) -> list[trimesh.Trimesh]:
-    """coacd convex decomposition of a mesh (same frame in and out)."""
-    coacd.set_log_level("error")
-    parts = coacd.run_coacd(
-        coacd.Mesh(mesh.vertices, mesh.faces),
-        threshold=params.threshold,
-        max_convex_hull=params.max_convex_hull,
-        preprocess_mode=params.preprocess_mode,
-        preprocess_resolution=params.preprocess_resolution,
-        resolution=params.resolution,
-        mcts_nodes=params.mcts_nodes,
-        mcts_iterations=params.mcts_iterations,
-        mcts_max_depth=params.mcts_max_depth,
-        decimate=True,
-        max_ch_vertex=params.max_hull_vertices,
-        seed=params.seed,
-    )
-    return [trimesh.Trimesh(v, f, process=True).convex_hull for v, f in parts]
+def decompose(
+    mesh: trimesh.Trimesh, params: BuildParams, name: str = "mesh"
+) -> tuple[list[trimesh.Trimesh], str]:
+    """coacd convex decomposition of a mesh (same frame in and out), with the method used: "coacd",
+    or the sentence of `decomposition.decompose_or_hull` when coacd timed out."""
+    kwargs = {
+        "threshold": params.threshold,
+        "max_convex_hull": params.max_convex_hull,
+        "preprocess_mode": params.preprocess_mode,
+        "preprocess_resolution": params.preprocess_resolution,
+        "resolution": params.resolution,
+        "mcts_nodes": params.mcts_nodes,
+        "mcts_iterations": params.mcts_iterations,
+        "mcts_max_depth": params.mcts_max_depth,
+        "decimate": True,
+        "max_ch_vertex": params.max_hull_vertices,
+        "seed": params.seed,
+    }
+    return decompose_or_hull(mesh, kwargs, params.max_hull_vertices, name)
 
 
 def _solid_inertia(
@@ -314,7 +315,8 @@ def _build_into(spec: ObjectSpec, params: BuildParams, out: Path) -> dict[str, A
     t_load = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    hull_groups = [decompose(p.mesh, params) if p.decompose else [p.mesh] for p in parts]
+    decomposed = [decompose(p.mesh, params, spec.id) if p.decompose else None for p in parts]
+    hull_groups = [d[0] if d else [p.mesh] for p, d in zip(parts, decomposed, strict=True)]
     t_coacd = time.perf_counter() - t0
 
     visual = trimesh.util.concatenate([p.mesh for p in parts])
@@ -353,6 +355,7 @@ def _build_into(spec: ObjectSpec, params: BuildParams, out: Path) -> dict[str, A
         "friction": list(spec.friction),
         "condim": spec.condim,
         "hull_count": len(all_hulls),
+        "decomposition": next((d[1] for d in decomposed if d and d[1] != "coacd"), "coacd"),
         "hull_files": hull_files,
         "visual_faces": len(visual.faces),
         "fidelity": _fidelity(parts[0].mesh, hull_groups[0]),
