@@ -20,34 +20,9 @@ import sys
 import time
 from pathlib import Path
 
-import pandas as pd
-
 from benchmark.io import markdown_table
 from benchmark.runner import RunConfig, read_trials, run_benchmark
-
-PER_POSE = ("t_settle_s", "t_perception_s")
-PER_TRIAL = ("t_completion_s", "t_detection_s", "t_execution_s")
-
-
-def _stage_table(trials: pd.DataFrame, wall_s: float, workers: int) -> pd.DataFrame:
-    ok = trials[trials["reason"] != "error"]
-    poses = ok.drop_duplicates(["object_id", "pose_index"])
-    rows = []
-    for stage in PER_POSE + PER_TRIAL:
-        source = poses if stage in PER_POSE else ok
-        if stage == "t_completion_s":  # only the trials of methods with a completer
-            source = ok[ok["n_points_completed"].astype(str).str.strip() != ""]
-        values = source[stage].astype(float)
-        rows.append(
-            [
-                stage[2:-2],
-                "per pose" if stage in PER_POSE else "per trial",
-                f"{values.median():.3f}",
-                f"{values.sum():.1f}",
-                f"{100 * values.sum() / (wall_s * workers):.0f}%",
-            ]
-        )
-    return pd.DataFrame(rows, columns=["stage", "runs", "median s", "sum s", "share"])
+from benchmark.timing import stage_table
 
 
 def main() -> None:
@@ -88,7 +63,7 @@ def main() -> None:
         "Share = the stage's summed wall time over (run wall time x workers); the rest is worker "
         "start, imports, World compiles, restoring states and writing artefacts.",
         "",
-        markdown_table(_stage_table(trials, wall, args.workers), index=False),
+        markdown_table(stage_table(trials, wall * args.workers), index=False),
         "",
     ]
     text = "\n".join(lines)
