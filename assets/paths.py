@@ -1,6 +1,6 @@
-"""Where the project finds its external data: the YCB folder and the build cache.
+"""Where the project finds its external data: the YCB folder, the user's objects, the build cache.
 
-Both come from an explicit argument first, then an environment variable, then a default, so
+Each comes from an explicit argument first, then an environment variable, then a default, so
 that a CLI flag, a test fixture and a user's shell all use the same lookup.
 """
 
@@ -11,6 +11,7 @@ from pathlib import Path
 
 YCB_ROOT_ENV = "YCB_ROOT"
 CACHE_ENV = "SIM3DSGRASP_CACHE"
+OBJECTS_DIR_ENV = "SIM3DSGRASP_OBJECTS_DIR"
 DEFAULT_YCB_ROOT = Path.home() / ".cache" / "sim3dsgrasp" / "ycb"
 DEFAULT_CACHE = Path.home() / ".cache" / "sim3dsgrasp" / "build"
 
@@ -25,6 +26,17 @@ def ycb_root(override: str | os.PathLike[str] | None = None) -> Path:
         return Path(override).expanduser().resolve()
     env = os.environ.get(YCB_ROOT_ENV)
     return Path(env).expanduser().resolve() if env else DEFAULT_YCB_ROOT
+
+
+def objects_dir(override: str | os.PathLike[str] | None = None) -> Path | None:
+    """The user's object folder (objects.csv + meshes, see `assets.ycb.user_table`), or None.
+
+    Order: `override`, then `$SIM3DSGRASP_OBJECTS_DIR`; None (no user objects) when neither is set.
+    """
+    if override is not None:
+        return Path(override).expanduser().resolve()
+    env = os.environ.get(OBJECTS_DIR_ENV)
+    return Path(env).expanduser().resolve() if env else None
 
 
 def cache_dir(override: str | os.PathLike[str] | None = None) -> Path:

@@ -5,6 +5,7 @@ Stages: ObjectSpec -> built asset -> Scene (settled) -> Observation -> Perceptio
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -107,23 +108,28 @@ class World:
 
 
 def fetch_missing(selector: str, ycb_root: Path | None = None) -> Path:
-    """Download the YCB meshes that `selector` ("all", "ycb" or names) needs and the folder lacks,
-    from the official server (as mujoco-menagerie does for the robot). Returns the YCB folder.
+    """Download the YCB meshes that `selector` ("all", "ycb", "user" or names) needs and the
+    folder lacks, from the official server (as mujoco-menagerie does for the robot). Returns the
+    YCB folder.
 
-    Unknown names are left for the catalogue to reject with the list of valid names.
+    Names that are not YCB objects (the user's objects, typos) are left for the catalogue, which
+    knows the user's objects and rejects the rest with the list of valid names.
     """
     root = paths.ycb_root(ycb_root)
-    try:
-        ids = required_ids(selector)
-    except UnknownObjectError:
-        ids = []  # load_catalog(...).resolve/select rejects it with the valid names
-    ensure_objects(ids, root, progress=True)
+    ids: list[str] = []
+    for part in selector.split(","):
+        with contextlib.suppress(UnknownObjectError):
+            ids += required_ids(part)
+    ensure_objects(list(dict.fromkeys(ids)), root, progress=True)
     return root
 
 
-def resolve_objects(selector: str, ycb_root: Path | None = None) -> list[ObjectSpec]:
-    """The catalogue objects of `selector`, fetching missing meshes first."""
-    return load_catalog(fetch_missing(selector, ycb_root)).select(selector)
+def resolve_objects(
+    selector: str, ycb_root: Path | None = None, objects_dir: Path | None = None
+) -> list[ObjectSpec]:
+    """The catalogue objects of `selector` (with the user's objects.csv in `objects_dir`, default
+    $SIM3DSGRASP_OBJECTS_DIR), fetching missing YCB meshes first."""
+    return load_catalog(fetch_missing(selector, ycb_root), objects_dir).select(selector)
 
 
 def resolve_and_build(
@@ -131,9 +137,11 @@ def resolve_and_build(
     ycb_root: Path | None = None,
     cache_dir: Path | None = None,
     params: BuildParams | None = None,
+    objects_dir: Path | None = None,
 ) -> tuple[ObjectSpec, BuiltObject]:
-    """Look one object up (fetching its mesh if missing) and build or load its simulation asset."""
-    spec = load_catalog(fetch_missing(name, ycb_root)).resolve(name)
+    """Look one object up (fetching its mesh if missing; user objects from `objects_dir`) and
+    build or load its simulation asset."""
+    spec = load_catalog(fetch_missing(name, ycb_root), objects_dir).resolve(name)
     return spec, build_object(spec, cache_dir, params or BuildParams())
 
 
@@ -145,6 +153,7 @@ def capture_scene(
     out_dir: Path | None = None,
     ycb_root: Path | None = None,
     cache_dir: Path | None = None,
+    objects_dir: Path | None = None,
 ) -> dict[str, Any]:
     """Run `bench scene` and return its summary; with `out_dir`, also write the files:
 
@@ -153,7 +162,7 @@ def capture_scene(
     """
     config = WorldConfig(noise=noise)
     t0 = time.perf_counter()
-    spec, built = resolve_and_build(object_name, ycb_root, cache_dir, config.build)
+    spec, built = resolve_and_build(object_name, ycb_root, cache_dir, config.build, objects_dir)
     t1 = time.perf_counter()
     with World(built, config) as world:
         t2 = time.perf_counter()

@@ -7,6 +7,7 @@ message that says what to do.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -16,6 +17,7 @@ from assets.ycb.catalog import UnknownObjectError, YcbNotFoundError
 from assets.ycb.cli import add_subcommands as add_asset_subcommands
 from assets.ycb.download import YcbDownloadError
 from assets.ycb.mesh import MeshFileError
+from assets.ycb.user_table import UserTableError
 from benchmark.completion_cli import add_subcommands as add_completion_subcommands
 
 
@@ -52,27 +54,45 @@ def _add_data_flags(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="asset build cache (default: $SIM3DSGRASP_CACHE or ~/.cache/sim3dsgrasp/build)",
     )
+    parser.add_argument(
+        "--objects-dir",
+        type=Path,
+        default=None,
+        help="folder with your objects.csv (name,mesh,mass_kg,friction): your own meshes as "
+        "objects, and mass/friction overrides of YCB objects (default: $SIM3DSGRASP_OBJECTS_DIR)",
+    )
 
 
 def _cmd_objects(args: argparse.Namespace) -> int:
     from assets.ycb.catalog import load_catalog
 
-    catalog = load_catalog(args.ycb_root)
-    rows = [("id", "name", "aliases", "mass_kg", "benchmark")]
+    catalog = load_catalog(args.ycb_root, args.objects_dir)
+    rows = [("id", "name", "aliases", "kind", "mass_kg", "mass_from", "friction", "benchmark")]
     for spec in catalog.objects:
+        overridden = spec.kind != "user" and spec.user_table is not None
         rows.append(
             (
                 spec.id,
                 spec.name,
                 ",".join(spec.aliases),
-                f"{spec.mass_kg:.4g}" + ("*" if spec.mass_note.startswith("density") else ""),
+                spec.kind + ("+user" if overridden else ""),
+                f"{spec.mass_kg:.4g}",
+                spec.mass_source,
+                f"{spec.friction[0]:g}",
                 "yes" if spec.in_benchmark else "",
             )
         )
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     for row in rows:
-        print("  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True)))
-    print(f"\n{len(catalog.objects)} objects in {catalog.root} (* = density-based mass)")
+        cells = (cell.ljust(width) for cell, width in zip(row, widths, strict=True))
+        print("  ".join(cells).rstrip())
+    table = f" and {catalog.user_table}" if catalog.user_table else ""
+    print(f"\n{len(catalog.objects)} objects from {catalog.root}{table}")
+    print(
+        "mass_from: ycb = YCB object table (Calli et al. 2015), density = mesh volume x material "
+        "density (give the real mass in an objects.csv: --objects-dir), proxy = "
+        "assets/ycb/proxies.py, user = your objects.csv (kind ycb+user: it sets mass or friction)"
+    )
     return 0
 
 
@@ -87,6 +107,7 @@ def _cmd_scene(args: argparse.Namespace) -> int:
         out_dir=args.out,
         ycb_root=args.ycb_root,
         cache_dir=args.cache_dir,
+        objects_dir=args.objects_dir,
     )
     print(
         f"{summary['object']} pose {summary['pose_index']}: "
@@ -103,7 +124,9 @@ def _cmd_grasp(args: argparse.Namespace) -> int:
     from benchmark.capture import resolve_and_build
     from benchmark.execution import run_grasp_job
 
-    _, built = resolve_and_build(args.object, args.ycb_root, args.cache_dir)
+    _, built = resolve_and_build(
+        args.object, args.ycb_root, args.cache_dir, objects_dir=args.objects_dir
+    )
     result = run_grasp_job(built, args.pose, args.seed, grasp=args.grasp, out_dir=args.out)
     verdict = "success" if result["success"] else f"failure ({result['reason']})"
     print(
@@ -113,44 +136,117 @@ def _cmd_grasp(args: argparse.Namespace) -> int:
     return 0
 
 
+# `bench detect --cloud KIND` before --cloud took a file: the method that makes that cloud.
+_OLD_CLOUD_KINDS = {"partial": "gpd", "complete": "gpd+completion", "oracle": "gpd+oracle"}
+
+
+def _camera_position(text: str) -> tuple[float, float, float]:
+    """--camera X,Y,Z (m) -> three floats, or UsageError."""
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError:
+        x = y = z = float("nan")
+    if not all(math.isfinite(v) for v in (x, y, z)):
+        raise UsageError(f"--camera {text!r}: give the camera position as X,Y,Z in m")
+    return x, y, z
+
+
+def _check_detect_flags(args: argparse.Namespace) -> None:
+    """A simulated view (--object, --pose) or a cloud file (--cloud, --camera): one, complete."""
+    if args.cloud is None:
+        if args.object is None or args.pose is None:
+            raise UsageError(
+                "bench detect needs --object and --pose (a simulated view), or --cloud FILE and "
+                "--camera X,Y,Z (your own cloud)"
+            )
+        if args.camera is not None or args.table_z is not None:
+            raise UsageError("--camera and --table-z describe a --cloud file: give --cloud too")
+        return
+    if args.object is not None or args.pose is not None:
+        raise UsageError("give either --object/--pose or --cloud, not both")
+    if str(args.cloud) in _OLD_CLOUD_KINDS:
+        raise UsageError(
+            f"--cloud takes a point-cloud file now; for the simulated {args.cloud} cloud use "
+            f"--method {_OLD_CLOUD_KINDS[str(args.cloud)]}"
+        )
+    if args.camera is None:
+        raise UsageError("--cloud needs --camera X,Y,Z: the camera position in the cloud's frame")
+
+
 def _cmd_detect(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from benchmark.capture import resolve_and_build
     from benchmark.detect_job import (
-        MissingCheckpointError,
-        require_completion_checkpoint,
+        CloudFileError,
+        NoObjectCloudError,
+        SimulatorOnlyError,
+        load_method,
+        read_cloud,
+        run_cloud_detect_job,
         run_detect_job,
     )
+    from benchmark.methods import MethodError
 
+    _check_detect_flags(args)
     try:
-        if args.cloud == "complete":
-            require_completion_checkpoint()  # before the asset build and the simulation
-    except MissingCheckpointError as exc:
+        method = load_method(args.method)  # before the asset build and the simulation
+        if args.cloud is None:
+            _, built = resolve_and_build(
+                args.object, args.ycb_root, args.cache_dir, objects_dir=args.objects_dir
+            )
+            where = f"{built.spec.name} pose {args.pose}"
+            result = run_detect_job(
+                built, args.pose, args.seed, method, scorer=args.scorer, out_dir=args.out
+            )
+        else:
+            where = str(args.cloud)
+            camera = np.array(_camera_position(args.camera))
+            result = run_cloud_detect_job(
+                read_cloud(args.cloud),
+                camera,
+                method,
+                args.table_z,
+                args.seed,
+                args.scorer,
+                args.out,
+                source=args.cloud.name,
+            )
+    except (MethodError, CloudFileError, SimulatorOnlyError) as exc:
         raise UsageError(str(exc)) from exc
-    _, built = resolve_and_build(args.object, args.ycb_root, args.cache_dir)
-    result = run_detect_job(
-        built, args.pose, args.seed, cloud=args.cloud, scorer=args.scorer, out_dir=args.out
-    )
-    best = result["grasps"][0]["score"] if result["grasps"] else None
-    verdict = f"best score {best:.3f}" if best is not None else result["diagnostics"]["reason"]
+    except NoObjectCloudError as exc:
+        print(f"bench detect: {exc}", file=sys.stderr)
+        return 1
+    for warning in result["warnings"]:
+        print(f"bench detect: warning: {warning}", file=sys.stderr)
+    grasps = result["grasps"]
+    reason = (result["diagnostics"] or {}).get("reason", "") or "no grasp"
+    verdict = f"best score {grasps[0]['score']:.3f}" if grasps else reason
     print(
-        f"{built.spec.name} pose {args.pose}: {len(result['grasps'])} grasps on the {args.cloud} "
-        f"cloud ({result['num_points']} points), {verdict}, detection "
-        f"{result['timings']['detection_total']:.2f} s -> {args.out}"
+        f"{where}: {len(grasps)} grasps of {method.name} ({result['num_points']} points), "
+        f"{verdict}, detection {result['timings']['detection_total']:.2f} s -> {args.out}"
     )
-    return 0 if result["grasps"] else 1
+    return 0 if grasps else 1
 
 
 def _run_config_arguments(args: argparse.Namespace) -> dict:
-    """objects/trials/methods/seed: given flags, else the resumed run's, else the defaults."""
+    """objects/trials/methods/seed/objects_dir: given flags, else the resumed run's, else the
+    defaults (objects_dir None: $SIM3DSGRASP_OBJECTS_DIR or none)."""
     from benchmark.methods import DEFAULT_METHODS, parse_method_specs
     from benchmark.runner import resume_arguments
 
     chosen = (
         resume_arguments(args.out)
         if args.resume
-        else {"objects": "all", "trials": 10, "methods": DEFAULT_METHODS, "seed": 0}
+        else {
+            "objects": "all",
+            "trials": 10,
+            "methods": DEFAULT_METHODS,
+            "seed": 0,
+            "objects_dir": None,
+        }
     )
-    for key in ("objects", "trials", "seed"):
+    for key in ("objects", "trials", "seed", "objects_dir"):
         if getattr(args, key) is not None:
             chosen[key] = getattr(args, key)
     if args.methods is not None or args.method:
@@ -166,7 +262,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         config = RunConfig(
             **_run_config_arguments(args),
-            workers=args.workers,
+            workers=(1 if args.backend == "local" else 0) if args.workers is None else args.workers,
+            backend=args.backend,
+            ray_address=args.address,
             save_artifacts=args.save_artifacts,
             ycb_root=args.ycb_root,
             cache_dir=args.cache_dir,
@@ -195,7 +293,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
     from assets.ycb.catalog import load_catalog
     from benchmark.show import ShowError, show_trials
 
-    object_id = load_catalog(args.ycb_root).resolve(args.object).id
+    object_id = load_catalog(args.ycb_root, args.objects_dir).resolve(args.object).id
     methods = args.methods.split(",") if args.methods else None
     try:
         paths = show_trials(args.run, object_id, args.pose, methods)
@@ -236,19 +334,60 @@ def build_parser() -> argparse.ArgumentParser:
     _add_data_flags(grasp)
     grasp.set_defaults(func=_cmd_grasp)
 
-    det = sub.add_parser("detect", help="detect grasps with the GPD-like detector on one view")
-    _add_trial_flags(det)
+    det = sub.add_parser(
+        "detect",
+        help="one method's grasps as `bench run` ranks them, on a simulated view or your cloud",
+        description="Run a method of `bench run` up to and including grasp detection (the same "
+        "completer, detector, table-plane filter and seeds) and write grasps.json and grasps.png "
+        "(top 5, green = best). Either a simulated view (--object, --pose, --seed) or your own "
+        "segmented object cloud (--cloud, --camera, --table-z), without the simulator.",
+    )
+    det.add_argument("--object", default=None, help="object name, alias or YCB id")
+    det.add_argument("--pose", type=_pose_index, default=None, help="pose index (0, 1, ...)")
+    det.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of poses and noise (with --cloud: of the completer's random stream)",
+    )
+    det.add_argument(
+        "--method",
+        default="gpd",
+        metavar="NAME",
+        help="any method of `bench run --methods` (default gpd): gpd, gpd+completion, "
+        "gpd+oracle, ..., an entry point of sim3dsgrasp.methods, or NAME=module:factory",
+    )
     det.add_argument(
         "--cloud",
-        choices=("partial", "complete", "oracle"),
-        default="partial",
-        help="partial: segmented view; complete: completion network output; oracle: true surface",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="your segmented object cloud instead of a simulated view: .ply (ascii or binary), "
+        ".npy (N x 3) or .xyz/.txt (columns x y z), in the robot's world/base frame, in m; "
+        "methods that need the simulator (oracles, carving) are refused",
+    )
+    det.add_argument(
+        "--camera",
+        default=None,
+        metavar="X,Y,Z",
+        help="with --cloud: the camera position in the cloud's frame, m (write a leading minus "
+        "as --camera=-0.4,0,0.6)",
+    )
+    det.add_argument(
+        "--table-z",
+        type=float,
+        default=None,
+        metavar="Z",
+        help="with --cloud: world z (m) of the table top under the object, for the detector's "
+        "table-plane filter (hands reaching below Z + 5 mm are rejected); without it the filter "
+        "is off and a warning says so (simulated views use the simulated table's height)",
     )
     det.add_argument(
         "--scorer",
         choices=("cnn", "antipodal"),
-        default="cnn",
-        help="cnn: the shipped LeNet on grasp images; antipodal: geometry only",
+        default=None,
+        help="replace the method's GPD scorer (default: the method's, as in `bench run`): "
+        "cnn: the shipped LeNet on grasp images; antipodal: geometry only",
     )
     det.add_argument("--out", type=Path, required=True, help="output folder")
     _add_data_flags(det)
@@ -256,7 +395,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="the benchmark: every object x pose x method, resumable")
     run.add_argument(
-        "--objects", default=None, help="all (default: the paper's ten), ycb, or names/ids"
+        "--objects",
+        default=None,
+        help="all (default: the paper's ten), ycb, user (those of --objects-dir), or names/ids",
     )
     run.add_argument("--trials", type=int, default=None, help="poses per object (default 10)")
     run.add_argument(
@@ -274,14 +415,33 @@ def build_parser() -> argparse.ArgumentParser:
         help="add a plug-in method (repeatable); factory() returns a benchmark.methods.Method "
         "or a (completer, detector) pair",
     )
-    run.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    run.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes (default 1); a trial that kills its worker becomes an error row. "
+        "0 runs in this process (for a debugger; such a trial then stops the run). With "
+        "--backend ray: Ray actors (default one per CPU of the cluster)",
+    )
+    run.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local worker processes (default), or a Ray cluster (pip install 'sim3dsgrasp[ray]')",
+    )
+    run.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the cluster to join (e.g. auto, or HEAD_IP:6379 of `ray start "
+        "--head`); default: start a local one",
+    )
     run.add_argument("--seed", type=int, default=None, help="seed of poses and noise (default 0)")
     run.add_argument("--out", type=Path, required=True, help="run folder")
     run.add_argument(
         "--resume",
         action="store_true",
-        help="continue the run in --out with its objects, trials, methods and seed (run.json); "
-        "finished trials are always skipped",
+        help="continue the run in --out with its objects, trials, methods, seed and "
+        "--objects-dir (run.json); finished trials are always skipped",
     )
     run.add_argument(
         "--save-artifacts",
@@ -308,6 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
 _USER_ERRORS: tuple[type[BaseException], ...] = (
     UsageError,
     MeshFileError,
+    UserTableError,
     UnknownObjectError,
     YcbNotFoundError,
     YcbDownloadError,

@@ -49,7 +49,8 @@ def add_generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--objects",
         default=None,
-        help="all (the benchmark ten), ycb, or names/ids (default: every YCB object and proxy)",
+        help="all (the benchmark ten), ycb, user, or names/ids (default: every YCB object and "
+        "proxy)",
     )
     parser.add_argument(
         "--splits", default="train,holdout_views,holdout_models", help="comma-separated splits"
@@ -57,11 +58,18 @@ def add_generate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--ycb-root", type=Path, default=None, help="YCB folder ($YCB_ROOT)")
     parser.add_argument("--cache-dir", type=Path, default=None, help="asset build cache")
+    parser.add_argument(
+        "--objects-dir",
+        type=Path,
+        default=None,
+        help="folder with your objects.csv ($SIM3DSGRASP_OBJECTS_DIR); --objects may name them",
+    )
 
 
 def run_generate(args: argparse.Namespace) -> int:
     """Generate the splits (progress bar over the views unless --quiet); prints the manifest."""
     from assets.ycb.catalog import UnknownObjectError, YcbNotFoundError
+    from assets.ycb.user_table import UserTableError
     from benchmark.completion_data import SPLITS, CompletionDataConfig, generate
     from benchmark.seeding import check_data_seed
 
@@ -86,8 +94,9 @@ def run_generate(args: argparse.Namespace) -> int:
             build_cache=args.cache_dir,
             splits=splits,
             config=CompletionDataConfig(viewpoints=args.viewpoints),
+            objects_dir=args.objects_dir,
         )
-    except (UnknownObjectError, YcbNotFoundError) as exc:
+    except (UnknownObjectError, YcbNotFoundError, UserTableError) as exc:
         raise CompletionInputError(str(exc)) from exc
     print(path)
     return 0

@@ -2,6 +2,7 @@
 
 Outputs in the run folder: trials.csv (one row per trial, appended and fsync'ed as each finishes,
 one write call per full line), summary.csv / summary.md / summary.png (benchmark.report),
+timing.md (where the time went, benchmark.timing),
 run.json (versions, seed, command line, artefact hashes, configs, wall time) and, with
 save_artifacts, trials/<object_id>/<pose>/ for `bench show`.
 
@@ -10,8 +11,10 @@ folder skips every trial already in trials.csv, so an interrupted run (Ctrl-C, S
 worker) continues where it stopped and never duplicates a row. A folder made with another world,
 detector or execution configuration, seed or weights is refused: its rows would not be comparable.
 
-Workers: `workers` spawned processes (1 = in this process), each building one World per object
-and reusing it across that object's poses and methods, with torch limited to one thread.
+Workers: `workers` spawned processes (benchmark.workers; 0 = in this process, where a trial that
+kills the process stops the run), each building one World per object and reusing it across that
+object's poses and methods, with torch limited to one thread. A worker that dies costs the trial it
+was running (an `error` row naming the signal) and is replaced.
 """
 
 from __future__ import annotations
@@ -19,16 +22,15 @@ from __future__ import annotations
 import contextlib
 import csv
 import fcntl
+import functools
 import io
 import json
 import math
 import os
 import platform
-import queue
 import signal
 import sys
 import time
-import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -47,10 +49,13 @@ from benchmark.methods import (
     method_name,
     resolve_method,
 )
+from benchmark.scheduling import Job, WorkerStartupError
 from benchmark.seeding import check_benchmark_seed
 from benchmark.trial import COLUMNS, TrialKey, TrialRunner, blank_row, trial_key
+from benchmark.workers import run_in_workers
 
 TRIALS_CSV = "trials.csv"
+BACKENDS = ("local", "ray")
 RUN_JSON = "run.json"
 
 
@@ -64,9 +69,12 @@ class RunInterrupted(Exception):
 
 @dataclass(frozen=True)
 class RunConfig:
-    """What `bench run` runs. objects: a selector ("all", "ycb" or comma-separated names);
-    trials: poses per object (pose indices 0..trials-1); methods: method specs
-    (benchmark.methods.resolve_method)."""
+    """What `bench run` runs. objects: a selector ("all", "ycb", "user" or comma-separated
+    names); trials: poses per object (pose indices 0..trials-1); methods: method specs
+    (benchmark.methods.resolve_method); objects_dir: the folder of the user's objects.csv
+    (default $SIM3DSGRASP_OBJECTS_DIR, see assets.ycb.user_table). backend: "local" (worker
+    processes; workers 0 = in this process) or "ray" (benchmark.ray_backend: workers = Ray actors,
+    0 = one per CPU of the cluster at ray_address, a new local one when None)."""
 
     objects: str = "all"
     trials: int = 10
@@ -77,26 +85,25 @@ class RunConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
     ycb_root: Path | None = None
     cache_dir: Path | None = None
+    objects_dir: Path | None = None
+    backend: str = "local"
+    ray_address: str | None = None
 
     def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise RunError(f"--backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.ray_address is not None and self.backend != "ray":
+            raise RunError("--address is the Ray cluster's: give it with --backend ray")
         if self.trials < 1:
             raise RunError(f"--trials must be at least 1, got {self.trials}")
-        if self.workers < 1:
-            raise RunError(f"--workers must be at least 1, got {self.workers}")
+        if self.workers < 0:
+            raise RunError(f"--workers must be 0 (in this process) or more, got {self.workers}")
         if not self.methods:
             raise RunError("no methods given: e.g. --methods gpd,gpd+completion")
         try:
             check_benchmark_seed(self.seed)
         except ValueError as exc:
             raise RunError(f"--seed: {exc}") from None
-
-
-@dataclass(frozen=True)
-class Job:
-    """Trials one worker runs with one World: poses of one object, each with its methods."""
-
-    object_id: str
-    poses: tuple[tuple[int, tuple[str, ...]], ...]
 
 
 @dataclass
@@ -209,12 +216,21 @@ def _warn_other_versions(out_dir: Path, before: dict[str, str]) -> None:
 
 def _fingerprint(config: RunConfig) -> dict[str, Any]:
     """What must be equal for rows of two invocations to share one table."""
+    from assets.paths import objects_dir
+    from assets.ycb.user_table import read_user_table
+
+    table_dir = objects_dir(config.objects_dir)
     return _jsonable(
         {
             "seed": config.seed,
             "world": asdict(config.world),
             "execution": asdict(ExecutionConfig()),
             "detector": detector_config().to_dict(),
+            # The user's table and meshes decide the masses, frictions and shapes of its objects
+            # (and of the YCB objects it overrides); the path is what a resume reuses.
+            "objects_dir": None
+            if table_dir is None
+            else {"path": str(table_dir), "sha256": read_user_table(table_dir).sha256()},
         }
     )
 
@@ -282,7 +298,7 @@ def _job_rows(job: Job, config: RunConfig, out_dir: Path) -> Iterator[dict[str, 
     names = list(dict.fromkeys(n for _, ms in job.poses for n in ms))
     specs = {method_name(s): s for s in config.methods}
     try:
-        spec = load_catalog(config.ycb_root).resolve(job.object_id)
+        spec = load_catalog(config.ycb_root, config.objects_dir).resolve(job.object_id)
         built = build_object(spec, config.cache_dir, config.world.build)
         methods = [resolve_method(specs[n]) for n in names]
         artefacts = out_dir if config.save_artifacts else None
@@ -310,20 +326,6 @@ def _limit_threads() -> None:
     torch.set_num_threads(1)
 
 
-def _worker_main(tasks: Any, results: Any, config: RunConfig, out_dir: Path) -> None:
-    """Worker process: run jobs from `tasks` until None, sending ("row", row) per trial."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
-    try:
-        _limit_threads()
-        while (job := tasks.get()) is not None:
-            for row in _job_rows(job, config, out_dir):
-                results.put(("row", row))
-        results.put(("done", None))
-    except BaseException:  # reported to the parent, which stops the run
-        results.put(("crash", traceback.format_exc()))
-        raise
-
-
 def _run_in_process(
     jobs: list[Job], config: RunConfig, out_dir: Path, emit: Callable[[dict], None]
 ) -> int:
@@ -340,53 +342,55 @@ def _run_in_process(
     return 0
 
 
+def _lost_row(job: Job, pose: int, method: str, message: str, seed: int) -> dict[str, Any]:
+    return blank_row(job.object_id, job.object_id, pose, seed, method, "error", message)
+
+
 def _run_in_workers(
     jobs: list[Job], config: RunConfig, out_dir: Path, emit: Callable[[dict], None]
 ) -> int:
-    """Returns the number of workers that died without finishing."""
-    import multiprocessing as mp
-
-    ctx = mp.get_context("spawn")
-    tasks, results = ctx.Queue(), ctx.Queue()
-    n = min(config.workers, len(jobs))
-    for job in jobs:
-        tasks.put(job)
-    for _ in range(n):
-        tasks.put(None)
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-        os.environ.setdefault(var, "1")  # inherited by the spawned workers
-    procs = [
-        ctx.Process(target=_worker_main, args=(tasks, results, config, out_dir), daemon=True)
-        for _ in range(n)
-    ]
-    for p in procs:
-        p.start()
-    finished = crashed = 0
+    """Returns the number of workers that died (each cost one trial, recorded as `error`)."""
     try:
-        while finished + crashed < n:
-            try:
-                kind, payload = results.get(timeout=0.5)
-            except queue.Empty:
-                dead = [p for p in procs if p.exitcode not in (None, 0)]
-                if len(dead) > crashed:
-                    crashed = len(dead)
-                    code = dead[-1].exitcode
-                    print(f"bench run: a worker died (exit code {code})", file=sys.stderr)
-                continue
-            if kind == "row":
-                emit(payload)
-            elif kind == "done":
-                finished += 1
-            else:
-                crashed += 1
-                print(f"bench run: a worker failed:\n{payload}", file=sys.stderr)
-    finally:
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(timeout=10)
-    return crashed
+        return run_in_workers(
+            jobs,
+            config.workers,
+            functools.partial(_job_rows, config=config, out_dir=out_dir),
+            emit,
+            functools.partial(_lost_row, seed=config.seed),
+            setup=_limit_threads,
+        )
+    except WorkerStartupError as exc:
+        raise RunError(str(exc)) from None
+
+
+def _job_rows_into(out_dir: Path, config: RunConfig) -> Callable[[Job], Iterator[dict]]:
+    return functools.partial(_job_rows, config=config, out_dir=out_dir)
+
+
+def _run_on_ray(
+    ray: Any,
+    jobs: list[Job],
+    actors: int,
+    config: RunConfig,
+    out_dir: Path,
+    emit: Callable[[dict], None],
+) -> int:
+    """Returns the number of Ray actors that died (each cost one trial, recorded as `error`)."""
+    from benchmark.ray_backend import run_on_ray
+
+    try:
+        return run_on_ray(
+            ray,
+            jobs,
+            actors,
+            functools.partial(_job_rows_into, config=config),
+            emit,
+            functools.partial(_lost_row, seed=config.seed),
+            out_dir if config.save_artifacts else None,
+            setup=_limit_threads,
+        )
+    except WorkerStartupError as exc:
+        raise RunError(str(exc)) from None
 
 
 @contextlib.contextmanager
@@ -429,7 +433,7 @@ def run_benchmark(
     methods = [resolve_method(s) for s in config.methods]
     for method in methods:
         method.check_artefacts()
-    specs = resolve_objects(config.objects, config.ycb_root)
+    specs = resolve_objects(config.objects, config.ycb_root, config.objects_dir)
     # Build missing hulls here, once, with a progress bar: workers then only load the cache.
     from assets.ycb.build import build_objects
 
@@ -467,7 +471,16 @@ def _run_locked(
     log = TrialLog(out_dir / TRIALS_CSV)
     poses = range(config.trials)
     wanted = {(o, p, config.seed, m) for o in object_ids for p in poses for m in names}
-    jobs = plan_jobs(object_ids, config.trials, names, config.seed, log.done, config.workers)
+    ray, workers = None, config.workers
+    if config.backend == "ray":
+        from benchmark.ray_backend import RayUnavailableError, cluster_cpus, connect
+
+        try:
+            ray = connect(config.ray_address)
+        except RayUnavailableError as exc:
+            raise RunError(str(exc)) from None
+        workers = config.workers or cluster_cpus(ray)
+    jobs = plan_jobs(object_ids, config.trials, names, config.seed, log.done, workers)
     n_todo = sum(len(ms) for job in jobs for _, ms in job.poses)
     meta = {
         "command": list(sys.argv if argv is None else argv),
@@ -477,7 +490,8 @@ def _run_locked(
             {"spec": spec, "name": m.name, "description": m.description}
             for spec, m in zip(config.methods, methods, strict=True)
         ],
-        "workers": config.workers,
+        "workers": workers,
+        "backend": config.backend,
         "seed": config.seed,
         "fingerprint": fingerprint,
         "artefacts_sha256": {**previous.get("artefacts_sha256", {}), **hashes},
@@ -504,8 +518,14 @@ def _run_locked(
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     crashed = 0
     try:
-        runner = _run_in_process if config.workers == 1 else _run_in_workers
-        crashed = runner(jobs, config, out_dir, emit) if jobs else 0
+        if not jobs:
+            crashed = 0
+        elif ray is not None:
+            crashed = _run_on_ray(ray, jobs, workers, config, out_dir, emit)
+        elif config.workers == 0:
+            crashed = _run_in_process(jobs, config, out_dir, emit)
+        else:
+            crashed = _run_in_workers(jobs, config, out_dir, emit)
     except KeyboardInterrupt as exc:
         meta["status"] = "interrupted"
         write_json(run_json, {**meta, "wall_s": time.perf_counter() - t_start})
@@ -523,13 +543,17 @@ def _run_locked(
     trials = trials[[tuple(k) in wanted for k in keys]]
     missing = len(wanted) - len(trials)
     summary = None
+    wall = time.perf_counter() - t_start
+    # Worker-seconds of every invocation into this folder: the denominator of timing.md's shares.
+    worker_s = previous.get("worker_s", 0.0) + wall * max(1, config.workers)
     if len(trials):
         from benchmark.report import write_report
+        from benchmark.timing import write_timing
 
         summary = write_report(out_dir, trials, names, labels)
-    wall = time.perf_counter() - t_start
+        write_timing(out_dir, trials, names, wall, worker_s, config.workers)
     meta.update(status="complete" if missing == 0 else "incomplete", wall_s=wall)
-    meta["workers_crashed"] = crashed
+    meta.update(worker_s=worker_s, workers_crashed=crashed)
     write_json(run_json, meta)
     return RunOutcome(out_dir, len(wanted), written, len(wanted) - n_todo, missing, wall, summary)
 
@@ -545,14 +569,17 @@ def _label(spec: Any) -> str:
 
 
 def resume_arguments(out_dir: Path) -> dict[str, Any]:
-    """objects, trials, methods and seed of the run in out_dir (for `bench run --resume`)."""
+    """objects, trials, methods, seed and objects_dir of the run in out_dir (for `bench run
+    --resume`)."""
     run_json = Path(out_dir) / RUN_JSON
     if not run_json.is_file():
         raise RunError(f"--resume: {run_json} not found; start the run without --resume")
     meta = json.loads(run_json.read_text())
+    user_objects = meta["fingerprint"].get("objects_dir")
     return {
         "objects": ",".join(o["id"] for o in meta["objects"]),
         "trials": int(meta["trials_per_object"]),
         "methods": tuple(m["spec"] for m in meta["methods"]),
         "seed": int(meta["seed"]),
+        "objects_dir": Path(user_objects["path"]) if user_objects else None,
     }

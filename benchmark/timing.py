@@ -25,6 +25,11 @@ def _timed(trials: pd.DataFrame) -> pd.DataFrame:
     return trials[trials["reason"] != "error"]
 
 
+def _completed(trials: pd.DataFrame) -> pd.DataFrame:
+    """The trials of methods with a completer (the only ones with a completion time)."""
+    return trials[trials["n_points_completed"].astype(str).str.strip() != ""]
+
+
 def _seconds(frame: pd.DataFrame, column: str) -> pd.Series:
     return pd.to_numeric(frame[column], errors="coerce").dropna()
 
@@ -38,7 +43,7 @@ def stage_table(trials: pd.DataFrame, worker_s: float) -> pd.DataFrame:
     for column in PER_POSE + PER_TRIAL:
         source = poses if column in PER_POSE else ok
         if column == "t_completion_s":
-            source = ok[ok["n_points_completed"].astype(str).str.strip() != ""]
+            source = _completed(ok)
         values = _seconds(source, column)
         total = float(values.sum())
         rows.append(
@@ -61,7 +66,7 @@ def method_table(trials: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
         own = ok[ok["method"] == name]
         cells = [name, str(len(own))]
         for column in PER_TRIAL:
-            values = _seconds(own, column)
+            values = _seconds(_completed(own) if column == "t_completion_s" else own, column)
             cells.append(f"{values.median():.3f}" if len(values) else "-")
         rows.append(cells)
     return pd.DataFrame(
@@ -78,9 +83,9 @@ def timing_markdown(
         [
             "# Where the time of `bench run` went",
             "",
-            f"{len(trials)} trials ({n_err} errors, not timed). Last invocation: {wall_s:.0f} s "
-            f"wall with {workers} worker(s) on {os.cpu_count()} cores; all invocations: "
-            f"{worker_s:.0f} worker-seconds.",
+            f"{len(trials)} trials, {n_err} of them errors (left out here). Last invocation: "
+            f"{wall_s:.0f} s wall with {workers} worker(s) on {os.cpu_count()} cores; all "
+            f"invocations: {worker_s:.0f} worker-seconds.",
             "",
             "Median s is per run of the stage; share = the stage's summed seconds over the "
             "worker-seconds (the rest: worker start, imports, World compiles, artefacts). Settle "

@@ -29,7 +29,7 @@ from benchmark.methods import CompletionContext, Method
 from benchmark.seeding import Stage, trial_rng
 from completion.metrics import ACCURACY_FIELDS, surface_accuracy
 from completion.visibility import DepthView
-from grasping.detector import Detector, GPDDetector
+from grasping.detector import DetectionDiagnostics, Detector, GPDDetector
 from grasping.grasp import Grasp
 
 # The paper keeps GPD's top V = 5 grasps and executes the best feasible one.
@@ -157,15 +157,64 @@ def _grasp_columns(grasp: Grasp | None) -> dict[str, Any]:
     }
 
 
-def _detect(
-    detector: Detector, points: np.ndarray, camera: np.ndarray, seen: np.ndarray | None
-) -> tuple[list[Grasp], str]:
-    """Grasps best first (at most TOP_K) and, for GPD, why there are none. seen: which of
-    `points` the camera observed (None without a completion)."""
-    if isinstance(detector, GPDDetector):
+@dataclass(frozen=True)
+class MethodDetection:
+    """What a method made of one partial cloud, up to and including detection.
+
+    points_world: (N, 3) the cloud the detector saw (world, m): the partial cloud, or the
+        completion's merged cloud (predicted points first, then the observed ones).
+    predicted_world: (P, 3) the points the completer added; None without a completer.
+    seen: (N,) bool, which points of points_world the camera observed; None without a completer.
+    grasps: best first, at most TOP_K.
+    diagnostics: GPD's counts and, with no grasp, the reason (None for other detectors).
+    detector_timings_s: GPD's seconds per stage ({} for other detectors).
+    """
+
+    points_world: np.ndarray
+    predicted_world: np.ndarray | None
+    seen: np.ndarray | None
+    grasps: list[Grasp]
+    diagnostics: DetectionDiagnostics | None
+    detector_timings_s: dict[str, float]
+    t_completion_s: float
+    t_detection_s: float
+    no_grasp_reason: str = ""
+
+
+def complete_and_detect(
+    method: Method, detector: Detector, partial_world: np.ndarray, context: CompletionContext
+) -> MethodDetection:
+    """`method`'s completion (if any) of partial_world (N, 3, world, m) under `context`, then
+    `detector` (method.detector_factory()'s) on the result: the stages of a trial before
+    execution, for `bench run` and `bench detect` alike."""
+    t0 = time.perf_counter()
+    points, predicted, seen = partial_world, None, None
+    if method.completer_factory is not None:
+        completion = method.completer_factory(context)(partial_world)
+        points, predicted = completion.merged_world, completion.predicted_world
+        seen = np.arange(len(points)) >= len(predicted)  # merged = predicted + observed
+    t1 = time.perf_counter()
+    camera = context.camera_pos_world
+    diagnostics, timings = None, {}
+    if isinstance(detector, GPDDetector):  # it also takes the seen flags
         result = detector.detect(points, camera, seen)
-        return result.grasps[:TOP_K], result.diagnostics.reason
-    return list(detector(points, camera))[:TOP_K], ""
+        grasps, diagnostics, timings = result.grasps, result.diagnostics, result.timings
+        reason = diagnostics.reason
+    else:
+        grasps = list(detector(points, camera))
+        reason = str(getattr(detector, "no_grasp_reason", "")) if not grasps else ""
+    t2 = time.perf_counter()
+    return MethodDetection(
+        points, predicted, seen, grasps[:TOP_K], diagnostics, timings, t1 - t0, t2 - t1, reason
+    )
+
+
+def snapshot_cloud(snapshot: Snapshot) -> tuple[np.ndarray, np.ndarray]:
+    """The snapshot's segmented object cloud (N, 3) and camera position (3,), world frame (m),
+    as float64: what every method starts from."""
+    cloud = snapshot.perception.object_cloud
+    partial = np.asarray(cloud.points_world, dtype=np.float64)
+    return partial, np.asarray(cloud.camera_pos_world, dtype=np.float64)
 
 
 def ground_truth_sampler(world: World, snapshot: Snapshot, seed: int) -> GroundTruth:
@@ -254,9 +303,7 @@ class TrialRunner:
         scene = self.world.scene
         mujoco.mj_copyData(scene.data, scene.model, prepared.state)
         snap, method, detector = prepared.snapshot, self.methods[name], self.detectors[name]
-        cloud = snap.perception.object_cloud
-        partial = np.asarray(cloud.points_world, dtype=np.float64)
-        camera = np.asarray(cloud.camera_pos_world, dtype=np.float64)
+        partial, camera = snapshot_cloud(snap)
         base = {
             "n_points_partial": len(partial),
             "segmentation_iou": float(snap.perception.segmentation_iou),
@@ -267,33 +314,26 @@ class TrialRunner:
             row = self._row(prepared.pose_index, prepared.seed, name, reason="perception")
             return {**row, **base, "message": _one_line(snap.message or "empty object cloud")}
 
-        t0 = time.perf_counter()
-        points, predicted, seen = partial, None, None
         context = self._context(prepared, camera)
-        if method.completer_factory is not None:
-            completion = method.completer_factory(context)(partial)
-            points, predicted = completion.merged_world, completion.predicted_world
-            seen = np.arange(len(points)) >= len(predicted)  # merged = predicted + observed
-        t1 = time.perf_counter()
+        found = complete_and_detect(method, detector, partial, context)
+        grasps, predicted = found.grasps, found.predicted_world
         accuracy = {}
         if predicted is not None:
             truth = context.ground_truth(ACCURACY_SURFACE_POINTS, "visual")
             accuracy = surface_accuracy(predicted, partial, truth).columns()
-        t_detect = time.perf_counter()
-        grasps, no_grasp_reason = _detect(detector, points, camera, seen)
         t2 = time.perf_counter()
         result = self.executor.execute(grasps)
         t3 = time.perf_counter()
 
         timings = {
-            "t_completion_s": t1 - t0,
-            "t_detection_s": t2 - t_detect,
+            "t_completion_s": found.t_completion_s,
+            "t_detection_s": found.t_detection_s,
             "t_execution_s": t3 - t2,
         }
         timings["t_total_s"] = base["t_settle_s"] + base["t_perception_s"] + sum(timings.values())
         message = result.detail if not result.success else ""
-        if not grasps and no_grasp_reason:
-            message = f"no grasp detected: {no_grasp_reason}"
+        if not grasps and found.no_grasp_reason:
+            message = f"no grasp detected: {found.no_grasp_reason}"
         row = {
             **self._row(prepared.pose_index, prepared.seed, name),
             **base,
@@ -305,7 +345,7 @@ class TrialRunner:
             "n_grasps": len(grasps),
             "n_infeasible": result.n_infeasible,
             "lift_height_m": result.lift_height_m,
-            "n_points_completed": "" if predicted is None else len(points),
+            "n_points_completed": "" if predicted is None else len(found.points_world),
             **accuracy,
             "message": _one_line(message),
         }

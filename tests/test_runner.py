@@ -45,6 +45,16 @@ def broken_method() -> Method:
     return Method("ignored", default_detector, lambda context: _RaisingCompleter())
 
 
+class _SegfaultingCompleter:
+    def __call__(self, points_world):
+        os.kill(os.getpid(), signal.SIGSEGV)
+
+
+def segfaulting_method() -> Method:
+    """A plug-in whose completer kills its process (as a crashing native library would)."""
+    return Method("ignored", default_detector, lambda context: _SegfaultingCompleter())
+
+
 def detector_only() -> tuple[None, object]:
     return None, default_detector()
 
@@ -61,7 +71,7 @@ def _stable(frame: pd.DataFrame) -> pd.DataFrame:
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("tiny")
-    outcome = run_benchmark(out, _config(), progress=False)
+    outcome = run_benchmark(out, _config(workers=0), progress=False)  # in this process
     assert outcome.n_run == 6 and outcome.n_missing == 0
     return out
 
@@ -80,8 +90,10 @@ def test_tiny_run_writes_all_outputs(tiny_run: Path) -> None:
     assert (oracle["completion_p90_mm"].astype(float) < 1.5).all()
     assert (oracle["completion_coverage_5mm"].astype(float) > 0.99).all()
     assert (trials.loc[trials["method"] == "gpd", "completion_p90_mm"] == "").all()
-    for name in ("summary.csv", "summary.md", "summary.png", "run.json"):
+    for name in ("summary.csv", "summary.md", "summary.png", "run.json", "timing.md"):
         assert (tiny_run / name).stat().st_size > 0
+    timing = (tiny_run / "timing.md").read_text()
+    assert "| detection | per trial | 0." in timing and "| gpd+oracle | 2 |" in timing
     summary = pd.read_csv(tiny_run / "summary.csv")
     assert set(summary["object"]) == {"Avg", "jello"}
     md = (tiny_run / "summary.md").read_text()
@@ -284,3 +296,21 @@ def test_resuming_a_folder_made_with_other_versions_warns(tiny_run: Path, tmp_pa
     outcome = run_benchmark(copy, _config(), progress=False)
     assert outcome.n_run == 0
     assert "other versions (mujoco 0.1.0 -> " in capsys.readouterr().err
+
+
+def test_a_segfaulting_trial_is_an_error_row_and_the_run_finishes(tiny_run, tmp_path) -> None:
+    methods = ("gpd", f"segv={__name__}:segfaulting_method", "gpd+oracle")
+    config = _config(methods=methods, workers=1, save_artifacts=False)
+    outcome = run_benchmark(tmp_path, config, progress=False)
+    assert outcome.n_missing == 0
+    trials = read_trials(tmp_path / "trials.csv")
+    assert len(trials) == 6 and not trials.duplicated(KEY).any()
+    crashed = trials[trials["method"] == "segv"]
+    assert (crashed["reason"] == "error").all()
+    assert crashed["message"].str.contains("worker running this trial died").all()
+    assert crashed["message"].str.contains("SIGSEGV").all()
+    assert json.loads((tmp_path / "run.json").read_text())["workers_crashed"] == 2
+    # The other trials, run by the replacement workers, are those of the uncrashed run.
+    reference = read_trials(tiny_run / "trials.csv")
+    reference = reference[reference["method"].isin(["gpd", "gpd+oracle"])]
+    pd.testing.assert_frame_equal(_stable(trials[trials["method"] != "segv"]), _stable(reference))

@@ -9,7 +9,8 @@ import signal
 
 import pytest
 
-from benchmark.workers import Job, WorkerStartupError, describe_exit, run_in_workers
+from benchmark.scheduling import Job, WorkerStartupError
+from benchmark.workers import describe_exit, run_in_workers
 
 DEADLY = {(0, "segv"): signal.SIGSEGV, (1, "kill"): signal.SIGKILL}
 

@@ -1,8 +1,10 @@
-"""The object catalogue: every YCB object found in a folder in the official layout, plus proxies.
+"""The object catalogue: every YCB object found in a folder in the official layout, the proxies,
+and the user's own objects (an objects.csv next to their meshes, see `user_table.py`).
 
 An `ObjectSpec` is the simulator-independent description of one object (id, names, mass, friction,
 mesh file). Masses are the facts of the YCB object table, shipped as `masses.csv`; objects without a
-YCB mass get mesh volume x a stated material density (see `materials.py`).
+YCB mass get mesh volume x a stated material density (see `materials.py`), unless the user's table
+gives their mass.
 
 Folder layout (what the official downloader writes): `<root>/<id>/google_16k/textured.obj`; objects
 that YCB never scanned at 16k faces (001_chips_can) have only the Berkeley TSDF `<id>/tsdf/...`.
@@ -11,6 +13,7 @@ that YCB never scanned at 16k faces (001_chips_can) have only the Berkeley TSDF 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import functools
 import importlib.resources
 import re
@@ -18,10 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from assets.paths import objects_dir as default_objects_dir
 from assets.paths import ycb_root as default_ycb_root
 from assets.ycb import proxies
 from assets.ycb.materials import condim_of, material_of
 from assets.ycb.mesh import load_mesh_file
+from assets.ycb.user_table import UserRow, UserTable, read_user_table
 
 # The paper's ten real-robot objects (Table IV), in the paper's column order.
 BENCHMARK_NAMES: tuple[str, ...] = (
@@ -77,13 +82,21 @@ class UnknownObjectError(KeyError):
         return str(self.args[0])
 
 
+# Where an object's mass comes from: the YCB object table, mesh volume x material density, a proxy
+# estimate (proxies.py) or the user's objects.csv.
+MassSource = Literal["ycb", "density", "proxy", "user"]
+
+
 @dataclass(frozen=True)
 class ObjectSpec:
-    """One object of the catalogue. Mesh coordinates are meters in the YCB scanner frame (z up).
+    """One object of the catalogue. Mesh coordinates are meters in the YCB scanner frame (z up;
+    a user's mesh: its own frame, z up).
 
     friction: MuJoCo (sliding, torsional m, rolling m). condim: MuJoCo contact dimension.
+    kind: "ycb" (a scan, possibly with a user override), "proxy" or "user" (the user's mesh).
     mesh_path: the source mesh (for `pitcher_with_lid` the pitcher base scan; None for `drill_box`,
-    whose mesh is a generated box).
+    whose mesh is a generated box). mass_source: see `MassSource`; mass_note says more.
+    user_table: the objects.csv that added this object or overrode its mass or friction.
     """
 
     id: str
@@ -94,9 +107,11 @@ class ObjectSpec:
     friction: tuple[float, float, float]
     condim: int
     material: str
-    kind: Literal["ycb", "proxy"]
+    kind: Literal["ycb", "proxy", "user"]
     in_benchmark: bool
     mesh_path: Path | None
+    mass_source: MassSource
+    user_table: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -164,9 +179,11 @@ def _density_mass(object_id: str, mesh_path: Path, why: str) -> tuple[float, str
 
 def _ycb_spec(object_id: str, mesh_path: Path) -> ObjectSpec:
     entry = known_masses().get(object_id)
+    source: MassSource = "ycb"
     if entry is not None and entry.mass_kg is not None:
         mass, note = entry.mass_kg, entry.source
     else:
+        source = "density"
         mass, note = _density_mass(
             object_id, mesh_path, entry.source if entry else "id not in the YCB mass table"
         )
@@ -187,6 +204,7 @@ def _ycb_spec(object_id: str, mesh_path: Path) -> ObjectSpec:
         kind="ycb",
         in_benchmark=name in BENCHMARK_NAMES or bool(set(aliases) & set(BENCHMARK_NAMES)),
         mesh_path=mesh_path,
+        mass_source=source,
     )
 
 
@@ -205,6 +223,7 @@ def _proxy_specs(pitcher: ObjectSpec | None) -> list[ObjectSpec]:
             kind="proxy",
             in_benchmark=True,
             mesh_path=None,
+            mass_source="proxy",
         )
     ]
     if pitcher is not None:
@@ -224,6 +243,8 @@ def _proxy_specs(pitcher: ObjectSpec | None) -> list[ObjectSpec]:
                 kind="proxy",
                 in_benchmark=True,
                 mesh_path=pitcher.mesh_path,
+                mass_source="proxy",
+                user_table=pitcher.user_table,
             )
         )
     return specs
@@ -235,10 +256,12 @@ def _lookup_keys(spec: ObjectSpec) -> list[str]:
 
 @dataclass(frozen=True)
 class Catalog:
-    """The objects found in `root` plus the proxies; look objects up with `resolve`/`select`."""
+    """The objects found in `root`, the proxies and the user's objects (from `user_table`, an
+    objects.csv, when one was given); look objects up with `resolve`/`select`."""
 
     root: Path
     objects: tuple[ObjectSpec, ...]
+    user_table: Path | None = None
 
     @functools.cached_property
     def _index(self) -> dict[str, ObjectSpec]:
@@ -249,7 +272,7 @@ class Catalog:
         return index
 
     def names(self) -> list[str]:
-        """Readable names of all objects, in id order (proxies last)."""
+        """Readable names of all objects, in id order (proxies, then user objects, last)."""
         return [spec.name for spec in self.objects]
 
     def resolve(self, name: str) -> ObjectSpec:
@@ -270,15 +293,25 @@ class Catalog:
 
     def select(self, selector: str) -> list[ObjectSpec]:
         """Objects for a selector: "all" (the paper's ten, in its order), "ycb" (every YCB object
-        found) or comma-separated names/aliases/ids."""
+        found), "user" (every object of the user's table) or comma-separated names/aliases/ids."""
         key = normalise(selector)
         if key == "all":
             return [self.resolve(name) for name in BENCHMARK_NAMES]
         if key == "ycb":
             return [spec for spec in self.objects if spec.kind == "ycb"]
+        if key == "user":
+            user = [spec for spec in self.objects if spec.kind == "user"]
+            if not user:
+                raise UnknownObjectError(
+                    "no user objects: pass --objects-dir (or set SIM3DSGRASP_OBJECTS_DIR to) "
+                    "a folder with an objects.csv of your meshes"
+                )
+            return user
         names = [part for part in selector.split(",") if part.strip()]
         if not names:
-            raise UnknownObjectError(f"empty object selector {selector!r}: use all, ycb or names")
+            raise UnknownObjectError(
+                f"empty object selector {selector!r}: use all, ycb, user or names"
+            )
         return list(dict.fromkeys(self.resolve(part) for part in names))
 
 
@@ -327,11 +360,102 @@ def required_ids(selector: str) -> list[str]:
     return list(dict.fromkeys(ids))
 
 
-def load_catalog(ycb_root: Path | None = None) -> Catalog:
-    """Scan a YCB folder (default: `assets.paths.ycb_root()`) and return the catalogue.
+def _user_note(table: UserTable, row: UserRow) -> str:
+    return f"user table {table.path}" + (f": {row.note}" if row.note else "")
+
+
+def _with_friction(
+    friction: tuple[float, float, float], row: UserRow
+) -> tuple[float, float, float]:
+    """The row's sliding coefficient with the material's torsional and rolling friction."""
+    return friction if row.friction is None else (row.friction, friction[1], friction[2])
+
+
+def _override_rows(base: Catalog, table: UserTable) -> dict[str, UserRow]:
+    """YCB id -> the mesh-less row that overrides it, after checking each names one YCB scan."""
+    rows: dict[str, UserRow] = {}
+    for row in table.overrides:
+        try:
+            spec = base.resolve(row.name)
+        except YcbNotFoundError as exc:
+            raise table.error(row, f"no mesh given, so it names a YCB object, but {exc}") from None
+        except UnknownObjectError:
+            raise table.error(
+                row,
+                f"no mesh given, and it is not a YCB object in {base.root}: give the mesh of your "
+                "object, or the id/name of a YCB object (`bench objects`) to override",
+            ) from None
+        if spec.kind != "ycb":
+            raise table.error(
+                row,
+                f"{spec.name} is a proxy (assets/ycb/proxies.py), not a YCB scan: override the "
+                "scan it is made from instead (pitcher_with_lid follows 019_pitcher_base)",
+            )
+        if spec.id in rows:
+            raise table.error(
+                row, f"line {rows[spec.id].line} already overrides {spec.id}: keep one row"
+            )
+        rows[spec.id] = row
+    return rows
+
+
+def _override(spec: ObjectSpec, row: UserRow, table: UserTable) -> ObjectSpec:
+    """`spec` with the row's mass and/or friction."""
+    spec = dataclasses.replace(
+        spec, friction=_with_friction(spec.friction, row), user_table=table.path
+    )
+    if row.mass_kg is None:
+        return spec
+    return dataclasses.replace(
+        spec, mass_kg=row.mass_kg, mass_note=_user_note(table, row), mass_source="user"
+    )
+
+
+def _user_spec(row: UserRow, table: UserTable, base: Catalog) -> ObjectSpec:
+    """A user object, after checking that its name is not a catalogue or known YCB object's."""
+    key = normalise(row.name)
+    owner = base._index.get(key)
+    # A known YCB object absent from the folder keeps its name: fetching it later must not clash.
+    taken = owner.id if owner is not None else _known_name_table().get(key)
+    if taken is not None:
+        raise table.error(
+            row,
+            f"{row.name!r} is also a name of {taken}: give your object another name, or leave "
+            "mesh empty to override that object's mass and friction",
+        )
+    assert row.mesh_path is not None and row.mass_kg is not None  # rows with a mesh have a mass
+    # Ids the material table does not list get its defaults (plastic, condim 4).
+    material = material_of(row.name)
+    return ObjectSpec(
+        id=row.name,
+        name=row.name,
+        aliases=(),
+        mass_kg=row.mass_kg,
+        mass_note=_user_note(table, row),
+        friction=_with_friction(material.friction, row),
+        condim=condim_of(row.name),
+        material=material.name,
+        kind="user",
+        in_benchmark=False,
+        mesh_path=row.mesh_path,
+        mass_source="user",
+        user_table=table.path,
+    )
+
+
+def _assemble(root: Path, found: list[ObjectSpec]) -> Catalog:
+    """The YCB objects found and the proxies made from them."""
+    pitcher = next((s for s in found if s.id == "019_pitcher_base"), None)
+    return Catalog(root=root, objects=(*found, *_proxy_specs(pitcher)))
+
+
+def load_catalog(ycb_root: Path | None = None, objects_dir: Path | None = None) -> Catalog:
+    """Scan a YCB folder (default: `assets.paths.ycb_root()`) and return the catalogue, with the
+    user's objects and overrides of `<objects_dir>/objects.csv` (default:
+    `assets.paths.objects_dir()`, i.e. $SIM3DSGRASP_OBJECTS_DIR; none when unset).
 
     Raises YcbNotFoundError, saying how to get the meshes, when the folder is missing or holds no
-    YCB object.
+    YCB object; UserTableError for an objects.csv that cannot be used.
     """
     root = default_ycb_root(ycb_root)
     if not root.is_dir():
@@ -345,5 +469,12 @@ def load_catalog(ycb_root: Path | None = None) -> Catalog:
             found.append(_ycb_spec(child.name, mesh))
     if not found:
         raise YcbNotFoundError(f"no YCB object meshes found in {root}. {FETCH_HINT}")
-    pitcher = next((s for s in found if s.id == "019_pitcher_base"), None)
-    return Catalog(root=root, objects=(*found, *_proxy_specs(pitcher)))
+    catalog = _assemble(root, found)
+    table_dir = default_objects_dir(objects_dir)
+    if table_dir is None:
+        return catalog
+    table = read_user_table(table_dir)
+    rows = _override_rows(catalog, table)
+    ycb = [_override(s, rows[s.id], table) if s.id in rows else s for s in found]
+    user = [_user_spec(row, table, catalog) for row in table.objects]
+    return Catalog(root, (*_assemble(root, ycb).objects, *user), user_table=table.path)

@@ -22,7 +22,7 @@ def run_build(args: argparse.Namespace) -> int:
     params = dataclasses.replace(
         BuildParams(), threshold=args.threshold, max_convex_hull=args.max_convex_hull
     )
-    catalog = load_catalog(args.ycb_root)
+    catalog = load_catalog(args.ycb_root, args.objects_dir)
     built = build_objects(catalog.select(args.objects), args.cache_dir, params, progress=True)
     for b in built:
         state = "cached" if b.from_cache else f"built in {b.meta['seconds']['total']:.1f} s"
@@ -42,8 +42,13 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     """Add `build` and `fetch` to an argparse subparsers object (e.g. the one of `bench assets`)."""
     defaults = BuildParams()
     build = subparsers.add_parser("build", help="build collision hulls and MJCF (cached)")
-    build.add_argument("--objects", default="all", help="all | ycb | comma-separated names")
+    build.add_argument("--objects", default="all", help="all | ycb | user | comma-separated names")
     build.add_argument("--ycb-root", default=None, help="YCB folder (default: $YCB_ROOT)")
+    build.add_argument(
+        "--objects-dir",
+        default=None,
+        help="folder with your objects.csv (default: $SIM3DSGRASP_OBJECTS_DIR)",
+    )
     build.add_argument("--cache-dir", default=None, help=f"build cache (default: {cache_dir()})")
     build.add_argument("--threshold", type=float, default=defaults.threshold, help="coacd")
     build.add_argument("--max-convex-hull", type=int, default=defaults.max_convex_hull)

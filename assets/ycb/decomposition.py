@@ -11,9 +11,10 @@ build's meta.json (`decomposition`) for a concave one.
 from __future__ import annotations
 
 import logging
-import multiprocessing as mp
 import os
-from multiprocessing.connection import Connection
+import pickle
+import subprocess
+import sys
 from typing import Any
 
 import numpy as np
@@ -40,37 +41,38 @@ def coacd_timeout_s() -> float:
     return value
 
 
-def _child(conn: Connection, vertices: np.ndarray, faces: np.ndarray, kwargs: dict) -> None:
-    import coacd
-
-    coacd.set_log_level("error")
-    parts = coacd.run_coacd(coacd.Mesh(vertices, faces), **kwargs)
-    conn.send([(np.asarray(v), np.asarray(f)) for v, f in parts])
-
-
 def run_coacd(
     vertices: np.ndarray, faces: np.ndarray, kwargs: dict[str, Any], timeout_s: float
 ) -> list[Hull] | None:
     """coacd.run_coacd(Mesh(vertices, faces), **kwargs) in a child process; None if it has not
-    finished within timeout_s seconds (the child is killed)."""
-    ctx = mp.get_context("spawn")
-    parent, child = ctx.Pipe(duplex=False)
-    process = ctx.Process(target=_child, args=(child, vertices, faces, kwargs), daemon=True)
-    process.start()
-    child.close()
+    finished within timeout_s seconds (the child is killed). The child is `python -m` this
+    module, fed by pickle on stdin: it needs no importable __main__ (scripts on stdin work)."""
+    request = pickle.dumps((np.asarray(vertices), np.asarray(faces), kwargs))
+    child = subprocess.Popen(
+        [sys.executable, "-m", __name__], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+    )
     try:
-        if not parent.poll(timeout_s):
-            return None
-        try:
-            return parent.recv()
-        except EOFError:
-            process.join(5)
-            raise RuntimeError(f"coacd crashed (exit code {process.exitcode})") from None
-    finally:
-        if process.is_alive():
-            process.kill()
-        process.join()
-        parent.close()
+        out, _ = child.communicate(request, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.communicate()
+        return None
+    if child.returncode != 0:
+        raise RuntimeError(f"coacd crashed (exit code {child.returncode})")
+    return pickle.loads(out)
+
+
+def _serve() -> None:
+    """The child: a pickled (vertices, faces, kwargs) on stdin -> pickled hulls on stdout."""
+    import coacd
+
+    vertices, faces, kwargs = pickle.load(sys.stdin.buffer)
+    result = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # whatever the native library prints goes to stderr, not into the pickle
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(coacd.Mesh(vertices, faces), **kwargs)
+    result.write(pickle.dumps([(np.asarray(v), np.asarray(f)) for v, f in parts]))
+    result.close()
 
 
 def capped_convex_hull(mesh: trimesh.Trimesh, max_vertices: int) -> trimesh.Trimesh:
@@ -104,3 +106,7 @@ def decompose_or_hull(
     )
     _log.warning("%s: %s", name, how)
     return [hull], how
+
+
+if __name__ == "__main__":
+    _serve()
