@@ -1,7 +1,8 @@
 """`bench`: the command line. Thin: it parses arguments and calls library functions.
 
 Exit codes: 0 ok, 1 the job ran but failed, 2 bad input (unknown object, missing data) with a
-message that says what to do.
+message that says what to do: every such error is an `assets.errors.UserError`, the only exception
+`main` catches.
 """
 
 from __future__ import annotations
@@ -12,17 +13,14 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from assets.kinova_gen3.robot import MenagerieError
-from assets.ycb.catalog import UnknownObjectError, YcbNotFoundError
+from assets.errors import UserError
 from assets.ycb.cli import add_subcommands as add_asset_subcommands
-from assets.ycb.download import YcbDownloadError
-from assets.ycb.mesh import MeshFileError
-from assets.ycb.user_table import UserTableError
 from benchmark.completion_cli import add_subcommands as add_completion_subcommands
+from benchmark.method_names import BUILTIN_METHODS, DEFAULT_METHODS, ORACLE_PATTERN
 
 
-class UsageError(Exception):
-    """Bad input from the command line; the message says how to fix it."""
+class UsageError(UserError):
+    """Bad input from the command line (flags that do not fit together); says how to fix it."""
 
 
 def _pose_index(text: str) -> int:
@@ -178,15 +176,12 @@ def _cmd_detect(args: argparse.Namespace) -> int:
 
     from benchmark.capture import resolve_and_build
     from benchmark.detect_job import (
-        CloudFileError,
         NoObjectCloudError,
-        SimulatorOnlyError,
         load_method,
         read_cloud,
         run_cloud_detect_job,
         run_detect_job,
     )
-    from benchmark.methods import MethodError
 
     _check_detect_flags(args)
     try:
@@ -212,8 +207,6 @@ def _cmd_detect(args: argparse.Namespace) -> int:
                 args.out,
                 source=args.cloud.name,
             )
-    except (MethodError, CloudFileError, SimulatorOnlyError) as exc:
-        raise UsageError(str(exc)) from exc
     except NoObjectCloudError as exc:
         print(f"bench detect: {exc}", file=sys.stderr)
         return 1
@@ -232,7 +225,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
 def _run_config_arguments(args: argparse.Namespace) -> dict:
     """objects/trials/methods/seed/objects_dir: given flags, else the resumed run's, else the
     defaults (objects_dir None: $SIM3DSGRASP_OBJECTS_DIR or none)."""
-    from benchmark.methods import DEFAULT_METHODS, parse_method_specs
+    from benchmark.methods import parse_method_specs
     from benchmark.runner import resume_arguments
 
     chosen = (
@@ -256,8 +249,7 @@ def _run_config_arguments(args: argparse.Namespace) -> dict:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from benchmark.methods import MethodError
-    from benchmark.runner import RunConfig, RunError, RunInterrupted, run_benchmark
+    from benchmark.runner import RunConfig, RunInterrupted, run_benchmark
 
     try:
         config = RunConfig(
@@ -270,8 +262,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
             cache_dir=args.cache_dir,
         )
         outcome = run_benchmark(args.out, config, progress=not args.quiet, argv=sys.argv)
-    except (RunError, MethodError) as exc:
-        raise UsageError(str(exc)) from exc
     except RunInterrupted as exc:
         print(f"bench run: {exc}", file=sys.stderr)
         return 130
@@ -291,14 +281,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_show(args: argparse.Namespace) -> int:
     from assets.ycb.catalog import load_catalog
-    from benchmark.show import ShowError, show_trials
+    from benchmark.show import show_trials
 
     object_id = load_catalog(args.ycb_root, args.objects_dir).resolve(args.object).id
     methods = args.methods.split(",") if args.methods else None
-    try:
-        paths = show_trials(args.run, object_id, args.pose, methods)
-    except ShowError as exc:
-        raise UsageError(str(exc)) from exc
+    paths = show_trials(args.run, object_id, args.pose, methods)
     for path in paths:
         print(path)
     return 0
@@ -403,9 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--methods",
         default=None,
-        help="comma-separated methods (default gpd,gpd+completion; built in: gpd, "
-        "gpd+completion, gpd+completion+carve, gpd+oracle, gpd+oracle-hulls, "
-        "gpd+oracle@<sigma>mm, gpd+mirror; or entry points of sim3dsgrasp.methods)",
+        help=f"comma-separated methods (default {','.join(DEFAULT_METHODS)}; built in: "
+        f"{', '.join(BUILTIN_METHODS)}, {ORACLE_PATTERN}; plug-ins NAME=module:factory or "
+        "entry points of sim3dsgrasp.methods)",
     )
     run.add_argument(
         "--method",
@@ -465,23 +452,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_USER_ERRORS: tuple[type[BaseException], ...] = (
-    UsageError,
-    MeshFileError,
-    UserTableError,
-    UnknownObjectError,
-    YcbNotFoundError,
-    YcbDownloadError,
-    MenagerieError,
-)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
-    except _USER_ERRORS as exc:
+    except UserError as exc:
         print(f"bench: error: {exc}", file=sys.stderr)
         return 2
 

@@ -23,6 +23,7 @@ from typing import Any, Literal, NoReturn, cast
 
 import numpy as np
 
+from assets.errors import UserError
 from assets.ycb.build import BuiltObject
 from benchmark.capture import World, WorldConfig
 from benchmark.grasp_figure import save_grasps_figure
@@ -42,11 +43,11 @@ Scorer = Literal["cnn", "antipodal"]
 CLOUD_SUFFIXES: tuple[str, ...] = (".ply", ".npy", ".xyz", ".txt")
 
 
-class CloudFileError(ValueError):
+class CloudFileError(UserError, ValueError):
     """A point-cloud file that cannot be read as (N, 3) points."""
 
 
-class SimulatorOnlyError(RuntimeError):
+class SimulatorOnlyError(UserError, RuntimeError):
     """The method needs something only the simulator has (the true surface, the depth image)."""
 
 

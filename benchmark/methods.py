@@ -53,7 +53,9 @@ from typing import Any
 
 import numpy as np
 
+from assets.errors import UserError
 from benchmark.ground_truth import Surface
+from benchmark.method_names import BUILTIN_METHODS
 from benchmark.scene import SceneConfig
 from completion.api import CHECKPOINTS_DIR, Completer, CompletionResult, sample_input
 from completion.visibility import CarvedCompleter, CarveSettings, DepthView
@@ -71,10 +73,9 @@ ENTRY_POINT_GROUP = "sim3dsgrasp.methods"
 # The paper's sizes: PP = 2048 observed points, PM = 6144 predicted ones.
 ORACLE_OBSERVED = 2048
 ORACLE_PREDICTED = 6144
-DEFAULT_METHODS = ("gpd", "gpd+completion")
 
 
-class MethodError(ValueError):
+class MethodError(UserError, ValueError):
     """A method spec that cannot be resolved, or a method whose artefact is missing."""
 
 
@@ -276,7 +277,8 @@ def oracle_method(name: str) -> Method | None:
 
 
 def _builtin() -> dict[str, Method]:
-    return {
+    """The registry; its keys are method_names.BUILTIN_METHODS, in that order (checked)."""
+    registry = {
         "gpd": Method("gpd", default_detector, None, "GPD on the partial cloud"),
         "gpd+completion": Method(
             "gpd+completion",
@@ -306,9 +308,9 @@ def _builtin() -> dict[str, Method]:
             {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),
     }
-
-
-BUILTIN_METHODS: tuple[str, ...] = tuple(_builtin())
+    if tuple(registry) != BUILTIN_METHODS:
+        raise RuntimeError("benchmark.method_names.BUILTIN_METHODS must list the registry's keys")
+    return registry
 
 
 # --- resolving specs -------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from assets.errors import UserError
 from benchmark.scheduling import Assignment, Job, JobRows, LostRow, Row, Scheduler
 
 INSTALL_HINT = "the Ray backend needs Ray: pip install 'sim3dsgrasp[ray]'"
@@ -29,7 +30,7 @@ INSTALL_HINT = "the Ray backend needs Ray: pip install 'sim3dsgrasp[ray]'"
 RowWithFiles = tuple[Row, dict[str, bytes]]
 
 
-class RayUnavailableError(RuntimeError):
+class RayUnavailableError(UserError, RuntimeError):
     """Ray is not installed, or the cluster at --address cannot be reached."""
 
 

@@ -40,10 +40,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from assets.errors import UserError
 from benchmark.capture import WorldConfig, resolve_objects
 from benchmark.execution import ExecutionConfig
+from benchmark.method_names import DEFAULT_METHODS
 from benchmark.methods import (
-    DEFAULT_METHODS,
     artefact_hashes,
     detector_config,
     method_name,
@@ -59,7 +60,7 @@ BACKENDS = ("local", "ray")
 RUN_JSON = "run.json"
 
 
-class RunError(ValueError):
+class RunError(UserError, ValueError):
     """A run that cannot start as asked (bad arguments, an incompatible run folder)."""
 
 

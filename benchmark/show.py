@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
+from assets.errors import UserError
 from benchmark.io import read_ply  # noqa: E402
 from benchmark.trial import artifact_dir, safe_name  # noqa: E402
 
@@ -29,7 +30,7 @@ STEM_M = 0.04
 MAX_PLOT_POINTS = 4000
 
 
-class ShowError(ValueError):
+class ShowError(UserError, ValueError):
     """The run folder lacks what `bench show` needs; the message says what to do."""
 
 

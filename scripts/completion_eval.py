@@ -1,6 +1,6 @@
 r"""Completion evaluation like 3DSGrasp's Table I: seen (holdout views) vs unseen (holdout models).
 
-Same flags as `bench completion eval` (completion/cli.py, completion/eval_table.py).
+Same flags as `bench completion eval` (benchmark/completion_cli.py, completion/eval_table.py).
 Step 1 (per method, can run separately; writes <out>/rows/<split>__<method>.csv, one row per view):
   python scripts/completion_eval.py rows --data ~/.cache/sim3dsgrasp/completion_data/v1 \
       --methods none,mirror,network --checkpoint completion/checkpoints/small/model.pt \
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import sys
 
-from completion.cli import add_eval_arguments, run_eval, script_main
+from benchmark.completion_cli import add_eval_arguments, run_eval, script_main
 
 if __name__ == "__main__":
     sys.exit(script_main(__doc__, add_eval_arguments, run_eval))

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import sys
 
-from benchmark.completion_cli import add_generate_arguments, run_generate
-from completion.cli import script_main
+from benchmark.completion_cli import add_generate_arguments, run_generate, script_main
 
 if __name__ == "__main__":
     sys.exit(script_main(__doc__, add_generate_arguments, run_generate))

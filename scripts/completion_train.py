@@ -1,7 +1,7 @@
 r"""Train the completion network on a simulator dataset (CPU), then export a small checkpoint.
 
-Same flags as `bench completion train` (completion/cli.py, completion/train_run.py). The run behind
-completion/checkpoints/small (see its README.md for the numbers):
+Same flags as `bench completion train` (benchmark/completion_cli.py, completion/train_run.py).
+The run behind completion/checkpoints/small (see its README.md for the numbers):
   python scripts/completion_train.py \
       --data ~/.cache/sim3dsgrasp/completion_data/v1_train_a/train \
              ~/.cache/sim3dsgrasp/completion_data/v1_train_b/train \
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import sys
 
-from completion.cli import add_train_arguments, run_train, script_main
+from benchmark.completion_cli import add_train_arguments, run_train, script_main
 
 if __name__ == "__main__":
     sys.exit(script_main(__doc__, add_train_arguments, run_train))

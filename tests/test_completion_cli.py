@@ -10,7 +10,7 @@ import pytest
 
 from benchmark.cli import main
 from completion.api import NetworkCompleter
-from completion.cli import add_eval_arguments, run_eval, script_main
+from benchmark.completion_cli import add_eval_arguments, run_eval, script_main
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

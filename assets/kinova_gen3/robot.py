@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from assets.errors import UserError
+
 # Mount of the 2F-85 on the Gen3 bracelet (Menagerie kinova_gen3 README): the 2F-85's own
 # `base_mount` coupling is left out because the Gen3's interface module replaces it.
 GRIPPER_MOUNT_POS = (0.0, 0.0, -0.06149039)
@@ -86,7 +88,7 @@ class DepthCameraSpec:
         )
 
 
-class MenagerieError(RuntimeError):
+class MenagerieError(UserError, RuntimeError):
     """The robot models could not be loaded from mujoco-menagerie."""
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from assets.errors import UserError
 from assets.paths import objects_dir as default_objects_dir
 from assets.paths import ycb_root as default_ycb_root
 from assets.ycb import proxies
@@ -71,11 +72,11 @@ FETCH_HINT = (
 )
 
 
-class YcbNotFoundError(FileNotFoundError):
+class YcbNotFoundError(UserError, FileNotFoundError):
     """The YCB folder, or an object in it, is missing."""
 
 
-class UnknownObjectError(KeyError):
+class UnknownObjectError(UserError, KeyError):
     """A name that is neither an id, a name nor an alias of a catalogue object."""
 
     def __str__(self) -> str:  # KeyError would repr() the message

@@ -22,6 +22,7 @@ from pathlib import Path, PurePosixPath
 
 from tqdm import tqdm
 
+from assets.errors import UserError
 from assets.paths import ycb_root as default_ycb_root
 from assets.ycb.catalog import UnknownObjectError, find_mesh, known_ids
 
@@ -32,7 +33,7 @@ _TIMEOUT_S = 60.0
 _CHUNK = 1 << 16
 
 
-class YcbDownloadError(RuntimeError):
+class YcbDownloadError(UserError, RuntimeError):
     """A download or an archive failed; the message names the URL and the offline alternative."""
 
 

@@ -7,10 +7,12 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from assets.errors import UserError
+
 _REFETCH = "delete it and run `bench assets fetch` (or copy it again from the YCB download)"
 
 
-class MeshFileError(ValueError):
+class MeshFileError(UserError, ValueError):
     """A mesh file without triangles: empty, truncated or not a mesh."""
 
 

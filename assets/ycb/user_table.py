@@ -26,6 +26,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from assets.errors import UserError
 from assets.ycb.mesh import MeshFileError, load_mesh_file
 
 TABLE_NAME = "objects.csv"
@@ -42,7 +43,7 @@ _NAME_RE = re.compile(r"^[a-z0-9][a-z0-9_]*$")
 _HEADER = ",".join(REQUIRED_COLUMNS) + "[," + ",".join(OPTIONAL_COLUMNS) + "]"
 
 
-class UserTableError(ValueError):
+class UserTableError(UserError, ValueError):
     """An object table that cannot be used; the message names the file, the line and the fix."""
 
 
