@@ -14,14 +14,16 @@ from grasping.hand import HandGeometry
 _WRIST_M = 0.04
 
 
-def hand_segments(grasp: Grasp, hand: HandGeometry) -> np.ndarray:
+def hand_segments(grasp: Grasp, hand: HandGeometry, opening_m: float | None = None) -> np.ndarray:
     """Line segments (S, 2, 3) in the world frame: palm bar, two finger centre lines, wrist stub.
 
-    The fingers are drawn at the open aperture (the hand as GPD tests it for collisions).
+    The fingers are drawn `opening_m` apart (inner faces; None: the open aperture, the hand as
+    GPD tests it for collisions). The one sketch of the 2F-85 of every figure.
     """
     base, frame = to_gpd_hand(grasp, hand)
     approach, closing = frame[:, 0], frame[:, 1]
-    finger_v = (hand.aperture + hand.finger_width) / 2
+    aperture = hand.aperture if opening_m is None else max(opening_m, 0.01)
+    finger_v = (aperture + hand.finger_width) / 2
     tip = hand.hand_depth * approach
     left, right = base - finger_v * closing, base + finger_v * closing
     return np.array(

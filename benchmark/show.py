@@ -21,12 +21,14 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from assets.errors import UserError
+from benchmark.grasp_figure import hand_segments  # noqa: E402
 from benchmark.io import read_ply  # noqa: E402
 from benchmark.trial import artifact_dir, safe_name  # noqa: E402
+from grasping.grasp import Grasp  # noqa: E402
+from grasping.hand import HandGeometry  # noqa: E402
 
-# Drawn finger length and palm stem (m): a sketch of the 2F-85, not its exact geometry.
-FINGER_M = 0.045
-STEM_M = 0.04
+_HAND = HandGeometry.robotiq_2f85()
+
 MAX_PLOT_POINTS = 4000
 
 
@@ -35,24 +37,9 @@ class ShowError(UserError, ValueError):
 
 
 def gripper_lines(grasp: dict[str, Any]) -> np.ndarray:
-    """(3 segments, 2 ends, 3) polyline of a Grasp dict (Grasp.to_dict) in the world (m):
-    the two fingers (pinch point +- width/2 along closing, back along approach), the palm bar
-    and the stem."""
-    p = np.asarray(grasp["position_world"], float)
-    r = np.asarray(grasp["rotation_world"], float)
-    approach, closing = r[:, 0], r[:, 1]
-    half = 0.5 * max(float(grasp["width_m"]), 0.01) * closing
-    tips = [p + half, p - half]
-    bases = [t - FINGER_M * approach for t in tips]
-    palm = p - FINGER_M * approach
-    return np.array(
-        [
-            [bases[0], tips[0]],
-            [bases[1], tips[1]],
-            [bases[0], bases[1]],
-            [palm, palm - STEM_M * approach],
-        ]
-    )
+    """The 2F-85 sketch (benchmark.grasp_figure.hand_segments) of a Grasp dict (Grasp.to_dict),
+    its fingers at the grasp's width: (S, 2, 3) segments in the world (m)."""
+    return hand_segments(Grasp.from_dict(grasp), _HAND, opening_m=float(grasp["width_m"]))
 
 
 def _colours(grasps: list[dict[str, Any]]) -> list[tuple[float, float, float, float]]:
