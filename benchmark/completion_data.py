@@ -43,7 +43,6 @@ import dataclasses
 import json
 import math
 import time
-import zlib
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -63,7 +62,7 @@ from benchmark.capture import World, WorldConfig
 from benchmark.observation import DepthCamera, Observation
 from benchmark.perception import perceive
 from benchmark.scene import object_pose
-from benchmark.seeding import Stage, check_data_seed, trial_rng
+from benchmark.seeding import Stage, check_data_seed, stream_rng, trial_rng
 from benchmark.sensor import apply_d430_noise
 from completion.api import sample_input
 from completion.dataset import write_shards
@@ -145,8 +144,8 @@ class ViewSample:
 
 
 def view_rng(seed: int, object_id: str, key: int, stream: int) -> np.random.Generator:
-    """Independent generator per (seed, object, view key, stream), stable across runs."""
-    return np.random.default_rng([seed, zlib.crc32(object_id.encode("utf-8")), key, stream])
+    """Independent generator per (seed, object, view key, stream): benchmark.seeding's rule."""
+    return stream_rng(seed, object_id, key, stream)
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, roll_rad: float = 0.0) -> np.ndarray:

@@ -46,7 +46,13 @@ class Stage(IntEnum):
     EXECUTION = 4
 
 
+def stream_rng(seed: int, object_id: str, key: int, stream: int) -> np.random.Generator:
+    """The one rule of every generator: independent per (seed, object, key, stream), stable across
+    runs and platforms. key: the pose (trials) or view (training data) index."""
+    object_key = zlib.crc32(object_id.encode("utf-8"))
+    return np.random.default_rng([seed, object_key, key, stream])
+
+
 def trial_rng(seed: int, object_id: str, pose_index: int, stage: Stage) -> np.random.Generator:
     """Independent generator for one stage of one trial (stable across runs and platforms)."""
-    object_key = zlib.crc32(object_id.encode("utf-8"))
-    return np.random.default_rng([seed, object_key, pose_index, int(stage)])
+    return stream_rng(seed, object_id, pose_index, int(stage))
