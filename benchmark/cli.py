@@ -279,6 +279,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_pool(args: argparse.Namespace) -> int:
+    import shlex
+
+    from benchmark.pooling import write_pooled
+
+    command = shlex.join(["bench", *sys.argv[1:]]) if sys.argv[1:2] == ["pool"] else "bench pool"
+    text = write_pooled(args.runs, args.out, command)
+    print(text.split("\n\n## ")[0])
+    return 0
+
+
 def _cmd_show(args: argparse.Namespace) -> int:
     from assets.ycb.catalog import load_catalog
     from benchmark.show import show_trials
@@ -446,6 +457,13 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--methods", default=None, help="comma-separated (default: all of the run)")
     _add_data_flags(show)
     show.set_defaults(func=_cmd_show)
+
+    pool = sub.add_parser(
+        "pool", help="one summary of finished runs of one table under different seeds"
+    )
+    pool.add_argument("--runs", type=Path, nargs="+", required=True, help="bench run folders")
+    pool.add_argument("--out", type=Path, required=True, help="folder for summary.md/.csv/.png")
+    pool.set_defaults(func=_cmd_pool)
 
     completion = sub.add_parser("completion", help="completion network: data, training, Table I")
     add_completion_subcommands(completion.add_subparsers(dest="completion_command", required=True))
