@@ -64,6 +64,7 @@ _BAD_STATE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADCTRL,
 )
+_BAD_STATE_WARNING_IDS = np.array([int(w) for w in _BAD_STATE_WARNINGS])
 
 
 @dataclass(frozen=True)
@@ -167,9 +168,9 @@ class FrameRecorder:
         self._renderer.close()
 
 
-def _min_jerk(s: np.ndarray | float) -> np.ndarray | float:
-    s = np.clip(s, 0.0, 1.0)
-    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+def _min_jerk(s: float) -> float:
+    s = np.float64(min(max(s, 0.0), 1.0))  # numpy scalar arithmetic, as the profile always had
+    return float(s**3 * (10.0 - 15.0 * s + 6.0 * s**2))
 
 
 def _waypoint_path(waypoints: np.ndarray) -> Callable[[float], np.ndarray]:
@@ -178,7 +179,7 @@ def _waypoint_path(waypoints: np.ndarray) -> Callable[[float], np.ndarray]:
     n = len(waypoints) - 1
 
     def at(s: float) -> np.ndarray:
-        u = float(_min_jerk(s)) * n
+        u = _min_jerk(s) * n
         k = min(int(u), n - 1)
         return waypoints[k] + (u - k) * (waypoints[k + 1] - waypoints[k])
 
@@ -233,9 +234,22 @@ class GraspExecutor:
             right |= bool(pair & self._right)
         return left, right
 
+    def _bad_state_warnings(self) -> np.ndarray:
+        """How often each of _BAD_STATE_WARNINGS has fired so far (counts)."""
+        return self.scene.data.warning.number[_BAD_STATE_WARNING_IDS]
+
     def _check_stable(self, warnings_before: np.ndarray) -> None:
         data = self.scene.data
-        counts = np.array([data.warning[w].number for w in _BAD_STATE_WARNINGS])
+        counts = self._bad_state_warnings()
+        speed = float(np.abs(data.qvel).max())
+        # Runs after every control tick: one cheap test that passes only when all is well (a NaN
+        # speed fails it, a finite sum means finite terms), then the checks in reporting order.
+        if (
+            speed <= self.config.max_dof_speed
+            and (counts <= warnings_before).all()
+            and math.isfinite(data.qpos.sum())
+        ):
+            return
         if np.any(counts > warnings_before):
             names = [
                 w.name
@@ -243,7 +257,6 @@ class GraspExecutor:
                 if n > b
             ]
             raise _Unstable(f"MuJoCo warning {', '.join(names)} at t = {data.time:.3f} s")
-        speed = float(np.abs(data.qvel).max())
         if not (np.isfinite(speed) and np.all(np.isfinite(data.qpos))):
             raise _Unstable(f"non-finite state at t = {data.time:.3f} s")
         if speed > self.config.max_dof_speed:
@@ -338,7 +351,7 @@ class GraspExecutor:
         cfg, ik_cfg = self.config, self.ik.config
         data = self.scene.data
         snap = (lambda label: recorder.snap(data, label)) if recorder else (lambda label: None)
-        warnings0 = np.array([data.warning[w].number for w in _BAD_STATE_WARNINGS])
+        warnings0 = self._bad_state_warnings()
         com0 = self._object_com()
         timings = result.timings_s
         snap("start")
