@@ -1,5 +1,4 @@
-"""Command-line wiring of `bench completion generate|train|eval` and the scripts/completion_*.py
-wrappers, which take the same flags.
+"""Command-line wiring of `bench completion generate|train|eval`.
 
 generate renders views in the simulator (benchmark/completion_data.py); train and eval need none
 (completion/train_run.py, completion/eval_table.py). Thin: argparse flags, input checks with
@@ -51,8 +50,7 @@ def require_dataset(folder: Path, what: str) -> None:
     which folder the flag should name."""
     if not (folder / "manifest.json").is_file():
         raise CompletionInputError(
-            f"{folder} has no manifest.json: {what}, as written by `bench completion generate` "
-            "(or scripts/completion_generate.py)"
+            f"{folder} has no manifest.json: {what}, as written by `bench completion generate`"
         )
 
 
@@ -186,26 +184,6 @@ def run_eval(args: argparse.Namespace) -> int:
     ):
         print(path, flush=True)
     return 0
-
-
-def script_main(
-    doc: str,
-    add_arguments: Callable[[argparse.ArgumentParser], None],
-    run: Callable[[argparse.Namespace], int],
-    argv: Sequence[str] | None = None,
-) -> int:
-    """main() of a scripts/ wrapper: parse with `add_arguments` (`doc` is the --help text), run,
-    and turn a UserError into a message and exit code 2."""
-    parser = argparse.ArgumentParser(
-        description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except UserError as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
 
 
 _count = int_at_least(0)  # argparse type of a view count

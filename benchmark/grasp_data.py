@@ -275,7 +275,8 @@ def load_split(data_dir: Path, split: str) -> GraspDataset:
     manifest_path = split_dir / "manifest.json"
     if not manifest_path.is_file():
         raise FileNotFoundError(
-            f"{manifest_path} not found: generate the split first (scripts/generate_grasp_data.py)"
+            f"{manifest_path} not found: generate the split first "
+            "(scripts/tools/generate_grasp_data.py)"
         )
     manifest = json.loads(manifest_path.read_text())
     ids, images, labels, obj, pose = [], [], [], [], []

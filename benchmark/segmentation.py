@@ -43,7 +43,7 @@ class SegmentationConfig:
     Outlier removal runs on the centroids of ``outlier_voxel_m`` voxels of the object cluster (0 =
     on every point), with k = 8 and 3 std: it is there for isolated points (flying pixels), and the
     mean kNN distance is heavy-tailed on real surfaces (boundaries, grazing views). In
-    scripts/bench_perception_numpy.py's scene, 2 std on every point dropped 6% of the true object
+    scripts/timing/perception_numpy.py's scene, 2 std on every point dropped 6% of the true object
     points (and cost 20-30 ms for 12k points); 3 std on 3 mm voxel centroids drops 0.5% in ~4 ms.
     """
 

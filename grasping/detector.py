@@ -426,8 +426,8 @@ def detect(
         if cfg.channels != 15:
             raise ValueError(
                 f"scorer 'cnn' with {cfg.channels}-channel images needs a trained LeNet (only a "
-                "15-channel one is shipped): train one with scripts/train_grasp_classifier.py "
-                "(grasping.classifier.train_lenet), load it with grasping.classifier.load_lenet "
+                "15-channel one is shipped): train one (scripts/experiments/grasp_classifier.py, "
+                "grasping.classifier.train_lenet), load it with grasping.classifier.load_lenet "
                 "and pass classifier=..., or use DetectorConfig(scorer='antipodal')"
             )
         classifier = _shipped_classifier()

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-# Measured by scripts/measure_2f85_hand.py (Menagerie robotiq_2f85, collision geoms, gripper `base`
-# frame; fingers driven to ctrl 0 = open and 255 = closed and settled):
+# Measured by assets/kinova_gen3/hand_measurement.py (Menagerie robotiq_2f85, collision geoms,
+# gripper `base` frame; fingers driven to ctrl 0 = open and 255 = closed and settled):
 # pad collision box thickness along the closing direction (y)
 R2F85_FINGER_WIDTH_M = 0.0080
 # pad collision box width along the finger axis (x)

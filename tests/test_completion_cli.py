@@ -10,7 +10,6 @@ import pytest
 
 from benchmark.cli import main
 from completion.api import NetworkCompleter
-from benchmark.completion_cli import add_eval_arguments, run_eval, script_main
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -65,9 +64,8 @@ def test_argparse_rejects_unknown_config_and_bad_counts(tmp_path, capsys) -> Non
     assert exc.value.code == 2 and "must be 1 or more" in capsys.readouterr().err
 
 
-def test_script_entry_point_reports_bad_input_the_same_way(tmp_path, capsys) -> None:
-    argv = ["table", "--out", str(tmp_path)]
-    assert script_main("eval", add_eval_arguments, run_eval, argv) == 2
+def test_eval_table_without_rows_is_a_one_line_error(tmp_path, capsys) -> None:
+    assert main(["completion", "eval", "table", "--out", str(tmp_path)]) == 2
     assert "rows step first" in capsys.readouterr().err
 
 

@@ -1,6 +1,5 @@
 """grasping/hand.py agrees with the Menagerie 2F-85; grasping never imports mujoco."""
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -13,10 +12,9 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_hand_constants_match_menagerie_measurement():
-    spec = importlib.util.spec_from_file_location("measure", REPO / "scripts/measure_2f85_hand.py")
-    measure = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(measure)
-    m = measure.measure()
+    from assets.kinova_gen3.hand_measurement import measure
+
+    m = measure()
     hand = HandGeometry.robotiq_2f85()
     assert hand.finger_width == pytest.approx(m["finger_width"], abs=1e-4)
     assert hand.hand_height == pytest.approx(m["hand_height"], abs=1e-4)

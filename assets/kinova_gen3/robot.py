@@ -47,7 +47,7 @@ DEPTH_CAMERA_SITE = "wrist_depth_site"
 HOME_QPOS = (0.0, 0.26179939, 3.14159265, -2.26892803, 0.0, 0.95993109, 1.57079633)
 
 # Observation pose (rad): the wrist camera 0.5 m from the middle of the workspace, looking down
-# at it at 53 degrees. Found once with mink IK by scripts/find_observation_pose.py (camera at
+# at it at 53 degrees. Found once with mink IK by scripts/tools/find_observation_pose.py (camera at
 # (0.25, 0, 0.45) m looking at (0.55, 0, 0.05) m, image up = world up) and frozen here so that
 # every trial starts from the same joint configuration, as on the real robot.
 OBSERVATION_QPOS = (

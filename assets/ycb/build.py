@@ -57,7 +57,8 @@ _BURIED_M = 1e-4  # a hull-surface point this deep inside another hull is interi
 
 @dataclass(frozen=True)
 class BuildParams:
-    """Mesh cleaning and coacd settings (measured in BUILD_REPORT.md, scripts/ycb_build_report.py).
+    """Mesh cleaning and coacd settings (measured in BUILD_REPORT.md by
+    scripts/experiments/ycb_build_report.py).
 
     How the defaults were chosen: coacd's own search budget costs several times the time of the
     reduced one below for the same hull fidelity on the mug, the slowest benchmark object, and a

@@ -5,7 +5,8 @@ complete collision shape, and the executor runs the first feasible one (benchmar
 Writes <out>.csv (one row per trial) and <out>.md (object x pose table, with this command line).
 
     OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb MUJOCO_GL=egl \
-        python scripts/oracle_suite.py --objects all --poses 10 --out results/oracle_suite
+        python scripts/experiments/oracle_suite.py --objects all --poses 10 \
+        --out results/oracle_suite
 """
 
 from __future__ import annotations

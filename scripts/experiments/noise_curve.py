@@ -2,7 +2,7 @@
 
 Usage (the runs hold gpd, gpd+oracle, gpd+oracle@{1,2,3,4,6}mm and the completion methods):
 
-    python scripts/noise_curve.py --runs results/benchmark results/benchmark_seed1 \
+    python scripts/experiments/noise_curve.py --runs results/benchmark results/benchmark_seed1 \
         --out results/noise_curve
 
 Writes curve.csv, curve.md and curve.png into --out, pooling the runs' trials (different seeds).
@@ -42,7 +42,7 @@ def main() -> None:
     table = curve_table(trials)
     args.out.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.out / "curve.csv", index=False, float_format="%.6g")
-    command = shlex.join(["python", "scripts/noise_curve.py", *sys.argv[1:]])
+    command = shlex.join(["python", "scripts/experiments/noise_curve.py", *sys.argv[1:]])
     n_pairs = trials.groupby(["object_id", "pose_index", "seed"]).ngroups
     title = f"Grasp success vs completion error ({n_pairs} scenes, seeds {seeds})"
     plot_curve(table, args.out / "curve.png", title)

@@ -1,6 +1,6 @@
 """Check `bench scene` on every benchmark object at poses 0-9 (issue: >500 points, IoU >= 0.9).
 
-    python scripts/check_scenes.py [--objects all] [--poses 10] [--seed 0] [--noise d430]
+    python scripts/experiments/scene_check.py [--objects all] [--poses 10] [--seed 0] [--noise d430]
 
 Writes results/scene_check.md (and .csv) and exits 1 if any pose misses either threshold.
 """
@@ -60,7 +60,7 @@ def main() -> int:
         min_iou=("iou", "min"),
         median_iou=("iou", "median"),
     )
-    command = " ".join(["python", "scripts/check_scenes.py", *sys.argv[1:]])
+    command = " ".join(["python", "scripts/experiments/scene_check.py", *sys.argv[1:]])
     text = (
         f"# Scene check: object points and segmentation IoU per pose\n\n"
         f"Command: `{command}` (seed {args.seed}, noise {args.noise}, poses 0-{args.poses - 1}).\n"

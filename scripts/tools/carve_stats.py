@@ -1,7 +1,7 @@
 """How much of a completion lies where the depth image saw empty space: per object, the share of a
 method's predicted points that free-space carving (completion.visibility) removes.
 
-Usage: python scripts/carve_stats.py --run results/benchmark [--method gpd+completion]
+Usage: python scripts/tools/carve_stats.py --run results/benchmark [--method gpd+completion]
 
 Reads the artefacts `bench run` saves per pose (trials/<object>/<pose>/depth.png, pose.json and
 <method>.predicted.ply; the camera intrinsics are the D430 model's), and applies the carving of

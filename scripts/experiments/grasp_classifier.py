@@ -1,7 +1,7 @@
 """Train GPD's LeNet on the simulated grasp data and evaluate it on the held-out splits.
 
-The run behind grasping/weights/lenet15_ycb_sim.pt (data: scripts/generate_grasp_data.py):
-  python scripts/train_grasp_classifier.py --data ~/.cache/sim3dsgrasp/grasp_data \
+The run behind grasping/weights/lenet15_ycb_sim.pt (data: scripts/tools/generate_grasp_data.py):
+  python scripts/experiments/grasp_classifier.py --data ~/.cache/sim3dsgrasp/grasp_data \
       --train-splits train train_b_root/train --eval-splits heldout_views heldout_objects \
       --max-train 6000 --channels 15 --epochs 10 --lr 1e-3 --weight-decay 5e-4 --batch-size 64 \
       --seed 0 --threads 2 --dtype float16 --out grasping/weights/lenet15_ycb_sim.pt \
@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from _threads import limit_threads
+from benchmark.threads import limit_threads
 
 
 def _parse() -> argparse.Namespace:
@@ -123,7 +123,7 @@ def _write(args, rows, losses, train_s: float, n_train: int, train_objects) -> N
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    command = "python scripts/train_grasp_classifier.py " + " ".join(sys.argv[1:])
+    command = "python scripts/experiments/grasp_classifier.py " + " ".join(sys.argv[1:])
     lines = [
         "# GPD LeNet grasp classifier on simulated YCB views",
         "",

@@ -1,7 +1,7 @@
 """CPU inference time of the completion network per cloud (batch 1), small and paper configs.
 
 Usage (MENAGERIE_ROOT, YCB_ROOT, MUJOCO_GL=egl set as for `bench`):
-  python scripts/bench_completion_inference.py --threads 1,2 --runs 15 \
+  python scripts/timing/completion_inference.py --threads 1,2 --runs 15 \
       --objects mustard_bottle,drill_box --out results/completion/inference.md --note "..."
 Clouds: the benchmark's own segmented wrist-camera cloud of each object (World.snapshot, pose 0,
 seed 0: what `bench run` feeds the completer). Per config and torch thread count, the median of
@@ -131,7 +131,7 @@ def main() -> None:
             f"torch {torch.__version__}, {os.cpu_count()} CPUs; load average (1, 5, 15 min) "
             f"before {load_before[0]:.2f} {load_before[1]:.2f} {load_before[2]:.2f}, after "
             f"{load_after[0]:.2f} {load_after[1]:.2f} {load_after[2]:.2f}. Median of "
-            f"{args.runs} calls each (scripts/bench_completion_inference.py docstring: what is "
+            f"{args.runs} calls each (scripts/timing/completion_inference.py docstring: what is "
             "timed). Clouds: the benchmark's segmented wrist-camera cloud, pose 0, seed 0.",
             *(["", args.note] if args.note else []),
             "",

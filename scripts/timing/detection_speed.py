@@ -3,7 +3,8 @@
 Run (after copying the unchanged grasping package to OLD/old_grasping, its imports renamed):
     mkdir -p /tmp/old_grasping && cp -r grasping /tmp/old_grasping/old_grasping
     sed -i 's/from grasping\\./from old_grasping./' /tmp/old_grasping/old_grasping/*.py
-    python scripts/check_detection_speed.py --old /tmp/old_grasping --clouds '/tmp/det_clouds/*.npz'
+    python scripts/timing/detection_speed.py --old /tmp/old_grasping \
+        --clouds '/tmp/det_clouds/*.npz'
 
 Clouds: .npz files with `points` (N, 3) world (m) and `camera` (3,) world (m), e.g. the
 benchmark's partial clouds (benchmark.capture.World.snapshot(...).perception.object_cloud) and the
@@ -26,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from _threads import limit_threads
+from benchmark.threads import limit_threads
 
 STAGES = ("preprocess", "candidates", "images", "scoring")
 

@@ -1,6 +1,7 @@
 """Measure the Robotiq 2F-85 hand geometry (GPD parameters) from the MuJoCo Menagerie model.
 
-Run: MENAGERIE_ROOT=/work/shared/menagerie python scripts/measure_2f85_hand.py
+Printed by `python scripts/tools/measure_2f85_hand.py`; tests/test_grasping_hand.py checks the
+constants of grasping/hand.py against `measure()`.
 
 All numbers are in metres, in the gripper `base` body frame (z = approach, from the base toward the
 fingertips; y = closing direction, the fingers sit at +-y; x = along the pad width). The printed
@@ -78,6 +79,7 @@ def _free_half_width(model: mujoco.MjModel, data: mujoco.MjData, x: float, z: fl
 
 
 def measure() -> dict[str, float]:
+    """The hand's dimensions (m) in the gripper `base` frame, keyed like HandGeometry."""
     spec = mujoco_menagerie.get("robotiq_2f85").spec("2f85")
     model = spec.compile()
     model.opt.gravity[:] = 0.0
@@ -106,12 +108,3 @@ def measure() -> dict[str, float]:
     out["base_to_pinch"] = out["pinch_z"] - out["palm_z"]
     out["outer_diameter"] = out["aperture_open"] + 2 * out["finger_width"]
     return out
-
-
-def main() -> None:
-    for key, value in measure().items():
-        print(f"{key:16s} {value:.4f}")
-
-
-if __name__ == "__main__":
-    main()

@@ -1,6 +1,6 @@
 """Median time of render + sensor model + cloud + segmentation at 848x480 (target <= 100 ms).
 
-    python scripts/bench_perception.py [--objects mustard,jello,mug] [--poses 3] [--repeats 10]
+    python scripts/timing/perception.py [--objects mustard,jello,mug] [--poses 3] [--repeats 10]
 
 Each pose is settled once; the observation and perception are then repeated `--repeats` times
 (fresh noise each time) so the figure is per frame, without physics settling.

@@ -5,7 +5,8 @@ comparison of coacd settings on the concave objects (--compare), which is how th
 `BuildParams` were chosen. Each build goes into a fresh temporary cache, so times are cold builds;
 timings are single runs (a mug build takes ~30 s; pass --repeats for medians).
 
-    OMP_NUM_THREADS=2 python scripts/ycb_build_report.py [--objects all] [--compare mug,clamp]
+    OMP_NUM_THREADS=2 python scripts/experiments/ycb_build_report.py [--objects all] \
+        [--compare mug,clamp]
 """
 
 from __future__ import annotations
@@ -73,7 +74,7 @@ def report(objects: str, compare: Sequence[str], repeats: int, ycb_root: Path | 
     lines = [
         "# YCB build report",
         "",
-        "Produced by `scripts/ycb_build_report.py` (cold builds into a fresh cache; "
+        "Produced by `scripts/experiments/ycb_build_report.py` (cold builds into a fresh cache; "
         f"median of {repeats} run(s)). Machine: {os.cpu_count()} CPUs, "
         f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}, "
         f"load average before: {', '.join(f'{x:.1f}' for x in os.getloadavg())} (other jobs on "

@@ -2,7 +2,7 @@
 
 Prints the joint angles that assets/kinova_gen3/robot.py freezes as OBSERVATION_QPOS.
 
-    MENAGERIE_ROOT=../shared/menagerie python scripts/find_observation_pose.py
+    MENAGERIE_ROOT=../shared/menagerie python scripts/tools/find_observation_pose.py
 """
 
 from __future__ import annotations

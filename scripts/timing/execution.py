@@ -3,7 +3,7 @@
 A 5 x 8 x 12 cm, 0.2 kg box at the workspace centre, grasped top-down across its 5 cm side; the
 scene is built and settled outside the timed part. Prints the median and spread of each phase.
 
-    OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie python scripts/bench_execution.py --runs 7
+    OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie python scripts/timing/execution.py --runs 7
 """
 
 from __future__ import annotations

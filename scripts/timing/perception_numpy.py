@@ -5,7 +5,7 @@ box of mustard-bottle size on it and a small distractor box, seen by a camera 0.
 looking down at about 50 degrees. Prints the median of ``--runs`` timings per stage and the mask IoU
 against the ray-cast object mask.
 
-    OMP_NUM_THREADS=2 python scripts/bench_perception_numpy.py --runs 20
+    OMP_NUM_THREADS=2 python scripts/timing/perception_numpy.py --runs 20
 """
 
 from __future__ import annotations

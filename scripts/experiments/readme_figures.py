@@ -1,6 +1,6 @@
 """The README's pictures: the scene from outside, and the wrist depth image with the segmentation.
 
-    python scripts/make_readme_figures.py [--object drill_box] [--pose 0] [--out docs/img]
+    python scripts/experiments/readme_figures.py [--object drill_box] [--pose 0] [--out docs/img]
 
 The default object is the project's own drill_box proxy, so the committed pictures contain no
 YCB-derived geometry (the YCB meshes are downloaded, never redistributed).

@@ -1,6 +1,6 @@
 """Wall time of the default benchmark table with N workers, and where the time goes.
 
-Usage: python scripts/bench_run_timing.py --out DIR [--objects all] [--trials 10]
+Usage: python scripts/timing/run.py --out DIR [--objects all] [--trials 10]
            [--methods gpd,gpd+completion] [--workers 2] [--report results/benchmark/timing.md]
 
 Runs `bench run` (the library call behind it) into a FRESH folder DIR, so the measured wall time
@@ -50,7 +50,7 @@ def main() -> None:
     load_after = os.getloadavg()[0]
     trials = read_trials(args.out / "trials.csv")
     n_err = int((trials["reason"] == "error").sum())
-    command = "python scripts/bench_run_timing.py " + " ".join(sys.argv[1:])
+    command = "python scripts/timing/run.py " + " ".join(sys.argv[1:])
     lines = [
         "# Wall time of `bench run`",
         "",

@@ -1,7 +1,7 @@
 """Benchmark the GPD-like detector on the benchmark's own clouds: seconds per stage.
 
 Run (with MENAGERIE_ROOT, YCB_ROOT and MUJOCO_GL=egl set):
-    python scripts/bench_detection.py --poses 1 --runs 3 --setups 1x1 1x2 \
+    python scripts/timing/detection.py --poses 1 --runs 3 --setups 1x1 1x2 \
         --out results/detection_bench
 
 Clouds: for each benchmark object (--objects, default the ten) and pose 0..K-1 of --seed, the
@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from _threads import limit_threads
+from benchmark.threads import limit_threads
 
 if TYPE_CHECKING:
     import numpy as np
@@ -196,7 +196,7 @@ def _write(
     first = [r for r in rows if r["setup"] == setups[0]]
     counts = [r["n_candidates"] for r in first]
     effective = cfg.to_dict()["cnn_dtype_effective"]
-    command = "python scripts/bench_detection.py " + " ".join(sys.argv[1:])
+    command = "python scripts/timing/detection.py " + " ".join(sys.argv[1:])
     lines = [
         "# GPD-like detector timing on the benchmark's partial clouds",
         "",

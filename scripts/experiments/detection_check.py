@@ -1,8 +1,9 @@
 """Check the detector on the benchmark's own partial clouds: every object, poses 0-9.
 
-Run: python scripts/check_detection.py --poses 10 --seed 0 --scorer antipodal --threads 1 \
+Run: python scripts/experiments/detection_check.py --poses 10 --seed 0 --scorer antipodal \
+         --threads 1 \
          --out results/detection_check
-     python scripts/check_detection.py --poses 1 --seed 0 --scorer cnn --threads 2 \
+     python scripts/experiments/detection_check.py --poses 1 --seed 0 --scorer cnn --threads 2 \
          --out results/detection_check_cnn
 
 Per (object, pose): settle, observe and segment (World.snapshot), then run the full detector
@@ -22,7 +23,7 @@ import os
 import sys
 from pathlib import Path
 
-from _threads import limit_threads
+from benchmark.threads import limit_threads
 
 
 def _parse() -> argparse.Namespace:
@@ -94,7 +95,7 @@ def _write(args, rows, cfg, load: float) -> None:
         writer.writerows(rows)
     failed = [r for r in rows if r["feasible"] == 0]
     med = {s: float(np.median([r[s] for r in rows])) for s in (*STAGES, "total_s")}
-    command = "python scripts/check_detection.py " + " ".join(sys.argv[1:])
+    command = "python scripts/experiments/detection_check.py " + " ".join(sys.argv[1:])
     lines = [
         "# Detection check on the benchmark's partial clouds",
         "",

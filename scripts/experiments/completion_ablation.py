@@ -4,7 +4,7 @@
 Usage (the command behind results/completion/ablation.md):
 
     D=~/.cache/sim3dsgrasp/completion_data
-    python scripts/completion_ablation.py --train $D/v1_train_b/train --eval $D/v1 \
+    python scripts/experiments/completion_ablation.py --train $D/v1_train_b/train --eval $D/v1 \
         --epochs 2 --batch-size 4 --seed 0 --threads 1 \
         --runs ~/.cache/sim3dsgrasp/completion_runs/ablation --report results/completion/ablation.md
 
@@ -87,7 +87,7 @@ def main() -> None:
         print(f"[{variant} {norm}] L2 CD x1000 {scores} ({minutes:.1f} min)", flush=True)
         rows.append((label, norm, sum(p.numel() for p in model.parameters()), *scores))
     n_train = sum(json.loads((d / "manifest.json").read_text())["count"] for d in args.train)
-    command = "python scripts/completion_ablation.py " + " ".join(sys.argv[1:])
+    command = "python scripts/experiments/completion_ablation.py " + " ".join(sys.argv[1:])
     lines = [
         "# Completion ablations at the small config (Table II and Table III, short budget)",
         "",

@@ -3,13 +3,13 @@
 Run (the commands behind the shipped classifier: four processes side by side, ~30 min on 2 busy
 cores; the train split was made by two processes to finish in time: A stopped after
 036_wood_block, B made the rest in its own folder, whose duplicate 036_wood_block was removed):
-  python scripts/generate_grasp_data.py --split train --views 5                      # A
-  python scripts/generate_grasp_data.py --split train --views 5 \
+  python scripts/tools/generate_grasp_data.py --split train --views 5                      # A
+  python scripts/tools/generate_grasp_data.py --split train --views 5 \
       --out ~/.cache/sim3dsgrasp/grasp_data/train_b_root \
       --objects 051_large_clamp,050_medium_clamp,044_flat_screwdriver,042_adjustable_wrench,\
 040_large_marker,038_padlock                                                         # B
-  python scripts/generate_grasp_data.py --split heldout_objects --views 4
-  python scripts/generate_grasp_data.py --split heldout_views --views 2 --objects \
+  python scripts/tools/generate_grasp_data.py --split heldout_objects --views 4
+  python scripts/tools/generate_grasp_data.py --split heldout_views --views 2 --objects \
       004_sugar_box,007_tuna_fish_can,008_pudding_box,013_apple,016_pear,022_windex_bottle,\
 026_sponge,036_wood_block,038_padlock,040_large_marker,042_adjustable_wrench,\
 044_flat_screwdriver,050_medium_clamp,051_large_clamp
@@ -25,7 +25,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from _threads import limit_threads
+from benchmark.threads import limit_threads
 
 
 def main() -> None:

@@ -10,7 +10,7 @@ then the median ratio over all runs. Keep a copy of the baseline modules first, 
     mkdir -p /tmp/old_exec && git show HEAD:benchmark/execution.py > /tmp/old_exec/execution.py \\
         && git show HEAD:benchmark/ik.py > /tmp/old_exec/ik.py
     OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb MUJOCO_GL=egl \\
-        python scripts/bench_execution_ab.py --baseline /tmp/old_exec \\
+        python scripts/timing/execution_ab.py --baseline /tmp/old_exec \\
         --objects 001_chips_can,025_mug,021_bleach_cleanser,052_extra_large_clamp --repeats 3
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from _threads import limit_threads
+from benchmark.threads import limit_threads
 
 limit_threads(1)
 

@@ -1,6 +1,6 @@
 """Check that a `bench run` folder is complete and parses (for CI; success rates are not checked).
 
-Usage: python scripts/check_run_outputs.py RUN_DIR [--trials N]
+Usage: python scripts/tools/check_run_outputs.py RUN_DIR [--trials N]
 Checks: trials.csv has the expected columns, one row per (object, pose, seed, method) of run.json
 (N trials per object when given, else run.json's), no `error` rows; summary.csv has an Avg row per
 method; summary.md has the Table IV header; summary.png is a PNG; run.json says "complete"; each
