@@ -95,7 +95,7 @@ def _cmd_objects(args: argparse.Namespace) -> int:
 
 
 def _cmd_scene(args: argparse.Namespace) -> int:
-    from benchmark.capture import capture_scene
+    from benchmark.scene_job import capture_scene
 
     summary = capture_scene(
         args.object,
@@ -119,8 +119,8 @@ def _cmd_scene(args: argparse.Namespace) -> int:
 
 
 def _cmd_grasp(args: argparse.Namespace) -> int:
-    from benchmark.capture import resolve_and_build
     from benchmark.execution import run_grasp_job
+    from benchmark.world import resolve_and_build
 
     _, built = resolve_and_build(
         args.object, args.ycb_root, args.cache_dir, objects_dir=args.objects_dir
@@ -174,7 +174,6 @@ def _check_detect_flags(args: argparse.Namespace) -> None:
 def _cmd_detect(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from benchmark.capture import resolve_and_build
     from benchmark.detect_job import (
         NoObjectCloudError,
         load_method,
@@ -182,6 +181,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         run_cloud_detect_job,
         run_detect_job,
     )
+    from benchmark.world import resolve_and_build
 
     _check_detect_flags(args)
     try:

@@ -58,12 +58,12 @@ from assets.paths import cache_dir
 from assets.ycb.build import BuiltObject, build_object, load_visual_mesh
 from assets.ycb.catalog import ObjectSpec, load_catalog
 from assets.ycb.mesh import sample_surface
-from benchmark.capture import World, WorldConfig
 from benchmark.observation import DepthCamera, Observation
 from benchmark.perception import perceive
 from benchmark.scene import object_pose
 from benchmark.seeding import Stage, check_data_seed, stream_rng, trial_rng
 from benchmark.sensor import apply_d430_noise
+from benchmark.world import World, WorldConfig
 from completion.api import sample_input
 from completion.dataset import write_shards
 from completion.evaluate import VIEW_FIELDS, VIEWS_FILE

@@ -25,7 +25,6 @@ import numpy as np
 
 from assets.errors import UserError
 from assets.ycb.build import BuiltObject
-from benchmark.capture import World, WorldConfig
 from benchmark.grasp_figure import save_grasps_figure
 from benchmark.methods import CompletionContext, Method, MethodError, resolve_method
 from benchmark.trial import (
@@ -35,6 +34,7 @@ from benchmark.trial import (
     ground_truth_sampler,
     snapshot_cloud,
 )
+from benchmark.world import World, WorldConfig
 from completion.visibility import DepthView
 from grasping.detector import Detector, GPDDetector
 from grasping.hand import HandGeometry

@@ -24,9 +24,9 @@ import numpy as np
 
 from assets import paths
 from assets.ycb.catalog import required_ids
-from benchmark.capture import World, WorldConfig, resolve_and_build
 from benchmark.ground_truth import object_surface_points
 from benchmark.seeding import Stage, trial_rng
+from benchmark.world import World, WorldConfig, resolve_and_build
 from grasping.antipodal import AntipodalSettings, antipodal_labels
 from grasping.candidates import HandCandidates
 from grasping.detector import DetectorConfig, candidate_images, propose, subset

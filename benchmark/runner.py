@@ -41,7 +41,6 @@ import numpy as np
 import pandas as pd
 
 from assets.errors import UserError
-from benchmark.capture import WorldConfig, resolve_objects
 from benchmark.execution import ExecutionConfig
 from benchmark.method_names import DEFAULT_METHODS
 from benchmark.methods import (
@@ -54,6 +53,7 @@ from benchmark.scheduling import Job, WorkerStartupError
 from benchmark.seeding import check_benchmark_seed
 from benchmark.trial import COLUMNS, TrialKey, TrialRunner, blank_row, trial_key
 from benchmark.workers import run_in_workers
+from benchmark.world import WorldConfig, resolve_objects
 
 TRIALS_CSV = "trials.csv"
 BACKENDS = ("local", "ray")

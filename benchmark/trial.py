@@ -21,12 +21,12 @@ import mujoco
 import numpy as np
 
 from assets.ycb.build import BuiltObject
-from benchmark.capture import Snapshot, World, WorldConfig
 from benchmark.execution import ExecutionResult, GraspExecutor
 from benchmark.ground_truth import Surface, object_surface_points
 from benchmark.io import write_depth_png, write_json, write_ply
 from benchmark.methods import CompletionContext, Method
 from benchmark.seeding import Stage, trial_rng
+from benchmark.world import Snapshot, World, WorldConfig
 from completion.metrics import ACCURACY_FIELDS, surface_accuracy
 from completion.visibility import DepthView
 from grasping.detector import DetectionDiagnostics, Detector, GPDDetector

@@ -139,8 +139,8 @@ def test_evaluate_is_finite_and_matches_a_direct_chamfer(dataset) -> None:
 def test_benchmark_viewpoints_are_the_trials_own_observation(tmp_path, ycb_root) -> None:
     from assets.ycb.build import build_object
     from assets.ycb.catalog import load_catalog
-    from benchmark.capture import World
     from benchmark.seeding import Stage, trial_rng
+    from benchmark.world import World
     from completion.api import sample_input
 
     _generate(tmp_path, ycb_root, viewpoints="benchmark")

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from benchmark import methods
-from benchmark.capture import World, resolve_and_build
 from benchmark.cli import main
 from benchmark.detect_job import CloudFileError, read_cloud, run_detect_job
 from benchmark.methods import (
@@ -23,6 +22,7 @@ from benchmark.methods import (
 )
 from benchmark.scene import SceneConfig
 from benchmark.trial import TrialRunner, artifact_dir, safe_name, snapshot_cloud
+from benchmark.world import World, resolve_and_build
 from grasping.detector import GPDDetector
 
 TABLE_Z = SceneConfig().table_top_z

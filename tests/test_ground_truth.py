@@ -8,8 +8,8 @@ from scipy.spatial import cKDTree
 
 from assets.ycb.build import load_visual_mesh
 from assets.ycb.mesh import sample_surface
-from benchmark.capture import World, resolve_and_build
 from benchmark.ground_truth import object_surface_points
+from benchmark.world import World, resolve_and_build
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,10 @@ import pytest
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import BENCHMARK_NAMES, load_catalog
-from benchmark.capture import World, WorldConfig, capture_scene
 from benchmark.io import read_ply
 from benchmark.scene import Scene, SceneConfig, Workspace, object_pose
+from benchmark.scene_job import capture_scene
+from benchmark.world import World, WorldConfig
 
 
 @pytest.fixture(scope="module")

@@ -46,8 +46,8 @@ def main() -> None:
     import torch
 
     from assets.ycb.build import build_object
-    from benchmark.capture import World, WorldConfig, resolve_objects
     from benchmark.methods import detector_config
+    from benchmark.world import World, WorldConfig, resolve_objects
     from grasping.detector import detect
 
     torch.set_num_threads(args.threads)

@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from benchmark.capture import World, resolve_and_build
 from benchmark.figures import render_overview, save_perception_figure
 from benchmark.io import write_rgb_png
+from benchmark.world import World, resolve_and_build
 
 
 def main() -> None:

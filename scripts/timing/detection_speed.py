@@ -7,7 +7,7 @@ Run (after copying the unchanged grasping package to OLD/old_grasping, its impor
         --clouds '/tmp/det_clouds/*.npz'
 
 Clouds: .npz files with `points` (N, 3) world (m) and `camera` (3,) world (m), e.g. the
-benchmark's partial clouds (benchmark.capture.World.snapshot(...).perception.object_cloud) and the
+benchmark's partial clouds (benchmark.world.World.snapshot(...).perception.object_cloud) and the
 merged clouds of its completion method; the detector runs in-process with torch limited to one
 thread, as in a `bench run` worker, with the benchmark's settings (DetectorConfig with the table
 plane z = 0, the shipped LeNet, cnn_dtype auto).

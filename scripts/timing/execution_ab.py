@@ -34,9 +34,9 @@ import mujoco  # noqa: E402
 import benchmark.execution as new_execution  # noqa: E402
 from assets.ycb.build import build_object  # noqa: E402
 from assets.ycb.catalog import load_catalog  # noqa: E402
-from benchmark.capture import WorldConfig  # noqa: E402
 from benchmark.methods import resolve_method  # noqa: E402
 from benchmark.trial import TrialRunner, complete_and_detect, snapshot_cloud  # noqa: E402
+from benchmark.world import WorldConfig  # noqa: E402
 
 
 def load_baseline(folder: Path) -> ModuleType:
