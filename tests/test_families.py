@@ -1,0 +1,54 @@
+"""benchmark/families.py: YCB families by id, and the per-family paired counts."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from benchmark.families import family_markdown, family_of, family_table
+from benchmark.report import mcnemar_exact
+
+
+def test_families_follow_the_ycb_numbering() -> None:
+    assert family_of("001_chips_can") == family_of("018_plum") == "food"
+    assert family_of("025_mug") == family_of("pitcher_with_lid") == "kitchen"
+    assert family_of("052_extra_large_clamp") == family_of("drill_box") == "tool"
+    assert family_of("063-a_marbles") == "shape"
+    assert family_of("073-g_lego_duplo") == "task"
+    assert family_of("widget") == "user"
+
+
+def _rows(object_id: str, method: str, outcomes: list[int]) -> list[dict]:
+    return [
+        {
+            "object_id": object_id,
+            "pose_index": i,
+            "seed": 0,
+            "method": method,
+            "success": s,
+            "reason": "" if s else "missed",
+        }
+        for i, s in enumerate(outcomes)
+    ]
+
+
+def test_family_table_pairs_each_pose_with_gpd() -> None:
+    trials = pd.DataFrame(
+        _rows("025_mug", "gpd", [1, 0, 0, 1])
+        + _rows("025_mug", "gpd+completion", [1, 1, 1, 0])
+        + _rows("001_chips_can", "gpd", [1, 1])
+        + _rows("001_chips_can", "gpd+completion", [1, 1])
+    )
+    trials.loc[len(trials)] = {
+        **_rows("001_chips_can", "gpd+completion", [0])[0],
+        "pose_index": 9,
+        "reason": "error",
+    }  # left out
+    table = family_table(trials, ["gpd", "gpd+completion"]).set_index(["family", "method"])
+    kitchen = table.loc[("kitchen", "gpd+completion")]
+    assert (kitchen["n"], kitchen["successes"]) == (4, 3)
+    assert (kitchen["only_gpd"], kitchen["only_method"]) == (1, 2)
+    assert kitchen["p"] == pytest.approx(mcnemar_exact(1, 2))
+    assert table.loc[("food", "gpd+completion"), "n"] == 2
+    text = family_markdown(table.reset_index(), ["gpd", "gpd+completion"])
+    assert "| kitchen | 1 | 50% (2/4) | 75% (3/4) 1/2, p=1 |" in text
