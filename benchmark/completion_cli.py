@@ -1,7 +1,7 @@
 """Command-line wiring of `bench completion generate|train|eval`.
 
 generate renders views in the simulator (benchmark/completion_data.py); train and eval need none
-(completion/train_run.py, completion/eval_table.py). Thin: argparse flags, input checks with
+(completion/training_job.py, completion/eval_job.py). Thin: argparse flags, input checks with
 messages that say what to do, then one library call. Heavy imports (torch) happen when a step runs,
 not when the parser is built. Bad input raises `CompletionInputError` (a UserError: exit code 2).
 """
@@ -55,7 +55,7 @@ def require_dataset(folder: Path, what: str) -> None:
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    """Flags of the train step (see completion/train_run.py)."""
+    """Flags of the train step (see completion/training_job.py)."""
     parser.add_argument("--data", type=Path, nargs="+", required=True, help="train split folders")
     parser.add_argument("--out", type=Path, required=True, help="run folder (checkpoint, log)")
     parser.add_argument("--config", choices=["small", "paper"], required=True)
@@ -104,8 +104,8 @@ def run_train(args: argparse.Namespace) -> int:
     import torch
 
     from completion.config import CompletionConfig
-    from completion.train import TrainConfig
-    from completion.train_run import run_training
+    from completion.training import TrainConfig
+    from completion.training_job import run_training
 
     _check_device(torch, args.device)
     init = None if args.init_weights is None else str(args.init_weights)
@@ -131,7 +131,7 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
-    """The eval steps `rows` and `table` (see completion/eval_table.py) as sub-commands."""
+    """The eval steps `rows` and `table` (see completion/eval_job.py) as sub-commands."""
     sub = parser.add_subparsers(dest="step", required=True)
     rows = sub.add_parser("rows", help="per-view metrics of each method -> OUT/rows/*.csv")
     rows.add_argument(
@@ -151,35 +151,35 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_eval(args: argparse.Namespace) -> int:
     """The rows or the table step; prints the paths written."""
-    from completion import eval_table
+    from completion import eval_job
 
     if args.step == "table":
         try:
-            print(eval_table.write_table(args.out, command_line()))
+            print(eval_job.write_table(args.out, command_line()))
         except FileNotFoundError as exc:
             raise CompletionInputError(str(exc)) from exc
         return 0
     names = args.methods.split(",")
-    unknown = [n for n in names if n not in eval_table.METHODS]
+    unknown = [n for n in names if n not in eval_job.METHODS]
     if unknown:
         raise CompletionInputError(
-            f"unknown methods {unknown} in --methods: choose from {', '.join(eval_table.METHODS)}"
+            f"unknown methods {unknown} in --methods: choose from {', '.join(eval_job.METHODS)}"
         )
     if "network" in names and (args.checkpoint is None or not args.checkpoint.is_file()):
         raise CompletionInputError(
             f"the network method needs --checkpoint with a model.pt (got {args.checkpoint}): "
             "export one with `bench completion train ... --export DIR`"
         )
-    splits = args.splits.split(",") if args.splits else list(eval_table.SPLITS)
+    splits = args.splits.split(",") if args.splits else list(eval_job.SPLITS)
     for data in args.data:
         for split in splits:
             require_dataset(data / split, f"--data takes the folder holding the {split} split")
     import torch
 
     torch.set_num_threads(args.threads)
-    methods = eval_table.make_methods(names, args.checkpoint)
+    methods = eval_job.make_methods(names, args.checkpoint)
     command = command_line()
-    for path in eval_table.write_rows(
+    for path in eval_job.write_rows(
         args.data, methods, args.out, command, splits, args.max_views_per_object
     ):
         print(path, flush=True)

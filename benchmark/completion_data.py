@@ -3,7 +3,7 @@
 One sample = one view of one settled object:
 - partial (2048, 3): the object cloud that the benchmark's perception produces (D430 noise model,
   the same segmentation: `benchmark.perception.perceive` with `SegmentationConfig`), FPS to 2048
-  points (fewer points: all of them plus duplicates, as `completion.api.sample_input` does);
+  points (fewer points: all of them plus duplicates, as `completion.completer.sample_input` does);
 - gt (8192, 3): points sampled uniformly on the complete visual mesh, object frame, mapped to the
   world with the settled `Scene.T_world_object`.
 Both are stored in the WORLD frame (metres), so `completion.dataset.NpzShardDataset` normalises
@@ -64,9 +64,9 @@ from benchmark.scene import object_pose
 from benchmark.seeding import Stage, check_data_seed, stream_rng, trial_rng
 from benchmark.sensor import apply_d430_noise
 from benchmark.world import World, WorldConfig
-from completion.api import sample_input
+from completion.completer import sample_input
 from completion.dataset import write_shards
-from completion.evaluate import VIEW_FIELDS, VIEWS_FILE
+from completion.view_metrics import VIEW_FIELDS, VIEWS_FILE
 
 # 2: viewpoints "benchmark", data pose seeds (>= 1000) enforced.
 GENERATOR_VERSION = 2

@@ -31,7 +31,8 @@ also register factories in the entry-point group "sim3dsgrasp.methods":
     my-method = "my_pkg.bench:make_method"
 
 A completer factory gets the trial's `CompletionContext` (camera position, seeded generator, the
-depth image, and the ground-truth surface for oracles) and returns a `completion.api.Completer`.
+depth image, and the ground-truth surface for oracles) and returns a
+`completion.completer.Completer`.
 Your own completion checkpoint (e.g. the paper config trained on a GPU) is one line:
 
     def make_method():  # my_pkg/bench.py; run with --methods gpd,paper=my_pkg.bench:make_method
@@ -57,7 +58,7 @@ from assets.errors import UserError
 from benchmark.ground_truth import Surface
 from benchmark.method_names import BUILTIN_METHODS
 from benchmark.scene import SceneConfig
-from completion.api import CHECKPOINTS_DIR, Completer, CompletionResult, sample_input
+from completion.completer import CHECKPOINTS_DIR, Completer, CompletionResult, sample_input
 from completion.visibility import CarvedCompleter, CarveSettings, DepthView
 from grasping.detector import Detector, DetectorConfig, GPDDetector
 
@@ -180,7 +181,7 @@ def aware_detector() -> GPDDetector:
 
 @functools.cache
 def _network_model(checkpoint: Path) -> Any:
-    from completion.api import NetworkCompleter
+    from completion.completer import NetworkCompleter
 
     return NetworkCompleter.from_checkpoint(checkpoint).model
 
@@ -188,12 +189,12 @@ def _network_model(checkpoint: Path) -> Any:
 def network_completer_factory(
     checkpoint: Path = COMPLETION_CHECKPOINT, carve: bool = False
 ) -> CompleterFactory:
-    """Completer factory of a completion checkpoint (completion.train format; the model is loaded
+    """Completer factory of a completion checkpoint (completion.training format; the model is loaded
     once per process, the trial's seed drives resampling); carve=True adds free-space carving
     against the trial's depth image and the table plane (completion.visibility)."""
 
     def factory(context: CompletionContext) -> Completer:
-        from completion.api import NetworkCompleter
+        from completion.completer import NetworkCompleter
 
         model = _network_model(Path(checkpoint))
         completer = NetworkCompleter(model, seed=int(context.rng.integers(2**31)))

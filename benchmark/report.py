@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 from scipy.stats import norm
 
-from benchmark.io import markdown_table
+from benchmark.files import markdown_table
 from completion.metrics import ACCURACY_FIELDS
 
 BASELINE = "gpd"

@@ -500,7 +500,7 @@ def _run_locked(
         "invocations": previous.get("invocations", 0) + 1,
         "status": "running",
     }
-    from benchmark.io import write_json
+    from benchmark.files import write_json
 
     write_json(run_json, meta)
 

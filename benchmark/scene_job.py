@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from assets.ycb.catalog import ObjectSpec
-from benchmark.io import write_depth_png, write_json, write_ply, write_rgb_png
+from benchmark.files import write_depth_png, write_json, write_ply, write_rgb_png
 from benchmark.world import Snapshot, World, WorldConfig, resolve_and_build
 
 

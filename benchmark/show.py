@@ -21,8 +21,8 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from assets.errors import UserError
+from benchmark.files import read_ply  # noqa: E402
 from benchmark.grasp_figure import hand_segments  # noqa: E402
-from benchmark.io import read_ply  # noqa: E402
 from benchmark.trial import artifact_dir, safe_name  # noqa: E402
 from grasping.grasp import Grasp  # noqa: E402
 from grasping.hand import HandGeometry  # noqa: E402

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from benchmark.io import markdown_table
+from benchmark.files import markdown_table
 
 PER_POSE = ("t_settle_s", "t_perception_s")
 PER_TRIAL = ("t_completion_s", "t_detection_s", "t_execution_s")

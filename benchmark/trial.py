@@ -22,8 +22,8 @@ import numpy as np
 
 from assets.ycb.build import BuiltObject
 from benchmark.execution import ExecutionResult, GraspExecutor
+from benchmark.files import write_depth_png, write_json, write_ply
 from benchmark.ground_truth import Surface, object_surface_points
-from benchmark.io import write_depth_png, write_json, write_ply
 from benchmark.methods import CompletionContext, Method
 from benchmark.seeding import Stage, trial_rng
 from benchmark.world import Snapshot, World, WorldConfig

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from completion.api import CompletionResult, validate_points
+from completion.completer import CompletionResult, validate_points
 from completion.pointops import farthest_point_sample_np
 
 

@@ -2,9 +2,9 @@
 
 All batched functions take float tensors of shape (B, N, 3) in one common frame (the units are
 whatever the caller uses: metres for `points_world`, unitless after normalisation). No CUDA
-extensions: torch, with FPS of CPU tensors in numpy (completion/fps.py). Nearest-neighbour
-searches use scipy's cKDTree on CPU tensors and chunked brute force (`chunk` query rows at a time)
-elsewhere, so an 8192 x 8192 distance matrix never exists whole.
+extensions: torch, with FPS of CPU tensors in numpy (completion/farthest_point.py).
+Nearest-neighbour searches use scipy's cKDTree on CPU tensors and chunked brute force (`chunk`
+query rows at a time) elsewhere, so an 8192 x 8192 distance matrix never exists whole.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from completion.fps import farthest_point_indices
+from completion.farthest_point import farthest_point_indices
 
 ChamferKind = Literal["l1", "l2"]
 KnnMethod = Literal["auto", "kdtree", "brute"]
@@ -36,8 +36,8 @@ def farthest_point_sample(
     centroid. The default makes the selected SET independent of the input order (up to exact
     distance ties), which keeps the completion network permutation invariant. Each later point
     maximises the Euclidean distance to the already selected ones; ties resolve to the lowest index.
-    Float32/float64 CPU tensors run `completion.fps` (numpy, same indices as the torch loop, much
-    faster); other devices and dtypes run the torch loop.
+    Float32/float64 CPU tensors run `completion.farthest_point` (numpy, same indices as the torch
+    loop, much faster); other devices and dtypes run the torch loop.
     """
     if points.dim() != 3 or points.shape[-1] != 3:
         raise ValueError(f"points must have shape (B, N, 3), got {tuple(points.shape)}")

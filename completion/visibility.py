@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from completion.api import Completer, CompletionResult
+from completion.completer import Completer, CompletionResult
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ import trimesh
 from benchmark.methods import CompletionContext, Method, default_detector
 from benchmark.runner import RunConfig, read_trials, run_benchmark
 from benchmark.scene import SceneConfig
-from completion.api import CompletionResult, validate_points
+from completion.completer import CompletionResult, validate_points
 
 PREDICTED_POINTS = 4096
 

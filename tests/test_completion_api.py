@@ -9,11 +9,11 @@ import pytest
 import torch
 from micro_configs import micro_config
 
-from completion.api import Completer, NetworkCompleter
+from completion.completer import Completer, NetworkCompleter
 from completion.mirror import MirrorCompleter, fit_mirror_plane
 from completion.model import CompletionNet
 from completion.pointops import chamfer_distance_np
-from completion.train import TrainConfig, make_state, save_checkpoint
+from completion.training import TrainConfig, make_state, save_checkpoint
 
 MICRO = micro_config(256)
 

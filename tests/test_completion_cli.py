@@ -9,7 +9,7 @@ import json
 import pytest
 
 from benchmark.cli import main
-from completion.api import NetworkCompleter
+from completion.completer import NetworkCompleter
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -1,5 +1,5 @@
 """Completion data from the simulator (benchmark/completion_data.py) and its evaluation
-(completion/evaluate.py), on the real assets."""
+(completion/view_metrics.py), on the real assets."""
 
 from __future__ import annotations
 
@@ -19,7 +19,9 @@ from benchmark.completion_data import (
     sample_viewpoint,
 )
 from completion.dataset import NpzShardDataset
-from completion.evaluate import (
+from completion.normalize import fit_partial
+from completion.pointops import chamfer_distance_np
+from completion.view_metrics import (
     evaluate,
     iter_views,
     mean_over_objects,
@@ -27,8 +29,6 @@ from completion.evaluate import (
     no_completion,
     per_object,
 )
-from completion.normalize import fit_partial
-from completion.pointops import chamfer_distance_np
 
 OBJECT = "009_gelatin_box"
 
@@ -141,7 +141,7 @@ def test_benchmark_viewpoints_are_the_trials_own_observation(tmp_path, ycb_root)
     from assets.ycb.catalog import load_catalog
     from benchmark.seeding import Stage, trial_rng
     from benchmark.world import World
-    from completion.api import sample_input
+    from completion.completer import sample_input
 
     _generate(tmp_path, ycb_root, viewpoints="benchmark")
     partial, gt = _arrays(tmp_path / "train")

@@ -1,5 +1,5 @@
-"""completion/fps.py selects exactly the indices of the torch FPS loop (the training shards were
-made with it), on clouds with ties and duplicates, in float32 and float64."""
+"""completion/farthest_point.py selects exactly the indices of the torch FPS loop (the training
+shards were made with it), on clouds with ties and duplicates, in float32 and float64."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from completion import fps
+from completion import farthest_point
 from completion.pointops import farthest_point_loop, farthest_point_sample
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -49,8 +49,8 @@ def test_plain_and_tiled_match_the_torch_loop(name: str) -> None:
     n_samples = 1000 if name == "duplicates" else 900
     for first in (0, len(points) // 3):
         ref = _loop(points, n_samples, first)
-        np.testing.assert_array_equal(fps.plain_indices(points, n_samples, first), ref)
-        np.testing.assert_array_equal(fps.tiled_indices(points, n_samples, first), ref)
+        np.testing.assert_array_equal(farthest_point.plain_indices(points, n_samples, first), ref)
+        np.testing.assert_array_equal(farthest_point.tiled_indices(points, n_samples, first), ref)
     if name == "duplicates":
         assert len(set(ref[:700].tolist())) == 700 and set(ref[700:].tolist()) == {0}
 
@@ -58,9 +58,9 @@ def test_plain_and_tiled_match_the_torch_loop(name: str) -> None:
 def test_dispatch_and_batched_torch_entry_point_match_the_loop() -> None:
     rng = np.random.default_rng(1)
     points = _box_surface(4500, rng)
-    assert 1100 * len(points) > fps.PLAIN_MAX_WORK  # the tiled path
+    assert 1100 * len(points) > farthest_point.PLAIN_MAX_WORK  # the tiled path
     np.testing.assert_array_equal(
-        fps.farthest_point_indices(points, 1100, 7), _loop(points, 1100, 7)
+        farthest_point.farthest_point_indices(points, 1100, 7), _loop(points, 1100, 7)
     )
     batch = torch.as_tensor(rng.normal(size=(2, 2048, 3)), dtype=torch.float32)
     centroid = batch.mean(dim=1, keepdim=True)
@@ -73,10 +73,10 @@ def test_dispatch_and_batched_torch_entry_point_match_the_loop() -> None:
 def test_bad_input_is_rejected() -> None:
     points = np.zeros((10, 3))
     with pytest.raises(ValueError, match="cannot sample"):
-        fps.farthest_point_indices(points, 11, 0)
+        farthest_point.farthest_point_indices(points, 11, 0)
     with pytest.raises(ValueError, match="start index"):
-        fps.farthest_point_indices(points, 5, 10)
+        farthest_point.farthest_point_indices(points, 5, 10)
     with pytest.raises(ValueError, match="float32/float64"):
-        fps.farthest_point_indices(points.astype(np.int64), 5, 0)
+        farthest_point.farthest_point_indices(points.astype(np.int64), 5, 0)
     with pytest.raises(ValueError, match="more than"):
-        fps.tiled_indices(points, 5, 0)
+        farthest_point.tiled_indices(points, 5, 0)

@@ -11,7 +11,7 @@ import torch
 from completion.config import CompletionConfig
 from completion.model import CompletionNet, count_parameters
 from completion.pointops import chamfer_distance
-from completion.train import completion_loss
+from completion.training import completion_loss
 
 # A reduced config so CPU tests stay fast; the structure is the same as paper() / small().
 TINY = CompletionConfig(

@@ -14,7 +14,7 @@ from micro_configs import micro_config
 from completion.config import CompletionConfig
 from completion.dataset import NpzShardDataset, write_shards
 from completion.normalize import normalize_pair
-from completion.train import TrainConfig, bn_momentum, load_checkpoint, lr_factor, train
+from completion.training import TrainConfig, bn_momentum, load_checkpoint, lr_factor, train
 
 MICRO = micro_config(128)
 
@@ -87,8 +87,8 @@ def test_resumed_training_equals_uninterrupted(tmp_path: Path) -> None:
 
 
 def test_fine_tuning_starts_from_the_given_weights(tmp_path: Path) -> None:
-    from completion.train import make_state
-    from completion.train_run import export_checkpoint
+    from completion.training import make_state
+    from completion.training_job import export_checkpoint
 
     rng = np.random.default_rng(2)
     write_shards(tmp_path / "data", _pairs(4, rng), frame="world")

@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from benchmark.io import read_ply
+from benchmark.files import read_ply
 from benchmark.methods import (
     COMPLETION_CHECKPOINT,
     Method,

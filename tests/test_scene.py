@@ -8,7 +8,7 @@ import pytest
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import BENCHMARK_NAMES, load_catalog
-from benchmark.io import read_ply
+from benchmark.files import read_ply
 from benchmark.scene import Scene, SceneConfig, Workspace, object_pose
 from benchmark.scene_job import capture_scene
 from benchmark.world import World, WorldConfig

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from completion.api import CompletionResult
+from completion.completer import CompletionResult
 from completion.visibility import CarvedCompleter, CarveSettings, DepthView, carve, seen_free
 
 

@@ -28,12 +28,12 @@ from pathlib import Path
 
 import torch
 
-from completion.api import NetworkCompleter
+from completion.completer import NetworkCompleter
 from completion.config import CompletionConfig
 from completion.model import CompletionNet
 from completion.pointops import chamfer_distance
-from completion.train import CHECKPOINT
-from completion.train_run import InMemoryPairs, run_training
+from completion.training import CHECKPOINT
+from completion.training_job import InMemoryPairs, run_training
 
 RUNS = (
     ("A", "paper", "A: no skip, no offset-attention"),

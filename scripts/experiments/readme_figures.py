@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from benchmark.figures import render_overview, save_perception_figure
-from benchmark.io import write_rgb_png
+from benchmark.files import write_rgb_png
 from benchmark.world import World, resolve_and_build
 
 

@@ -15,7 +15,7 @@ import pandas as pd
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.io import markdown_table
+from benchmark.files import markdown_table
 from benchmark.world import World, WorldConfig
 
 MIN_POINTS = 500

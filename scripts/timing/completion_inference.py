@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from completion.api import NetworkCompleter, sample_input
+from completion.completer import NetworkCompleter, sample_input
 from completion.config import CompletionConfig
 from completion.model import CompletionNet, count_parameters
 from completion.normalize import fit_partial
@@ -95,7 +95,9 @@ def main() -> None:
         "| full call ms |",
         "|---|---|---|---|---|---|---|",
     ]
-    fps_lines = ["| cloud (points) | input FPS ms (completion.fps) | torch loop ms (before) |"]
+    fps_lines = [
+        "| cloud (points) | input FPS ms (completion.farthest_point) | torch loop ms (before) |"
+    ]
     fps_lines.append("|---|---|---|")
     for threads in (int(t) for t in args.threads.split(",")):
         torch.set_num_threads(threads)
@@ -137,8 +139,8 @@ def main() -> None:
             "",
             *lines,
             "",
-            "Input FPS (N -> 2048 points, float64, 1 thread): `completion.fps` selects the same "
-            "indices as the torch loop it replaced (tests/test_completion_fps.py).",
+            "Input FPS (N -> 2048 points, float64, 1 thread): `completion.farthest_point` selects "
+            "the same indices as the torch loop it replaced (tests/test_completion_fps.py).",
             "",
             *fps_lines,
             "",

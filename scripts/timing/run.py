@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from benchmark.io import markdown_table
+from benchmark.files import markdown_table
 from benchmark.runner import RunConfig, read_trials, run_benchmark
 from benchmark.timing import stage_table
 

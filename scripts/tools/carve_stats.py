@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from benchmark.io import read_ply
+from benchmark.files import read_ply
 from benchmark.scene import SceneConfig
 from benchmark.sensor import CameraIntrinsics, D430Config
 from completion.visibility import CarveSettings, DepthView, carve_masks

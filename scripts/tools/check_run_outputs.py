@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 from PIL import Image
 
-from benchmark.io import read_ply
+from benchmark.files import read_ply
 from benchmark.runner import read_trials
 from benchmark.trial import COLUMNS, artifact_dir, safe_name
 

@@ -63,7 +63,7 @@ class TrainConfig:
     bn_decay_epochs: float = 21.0
     bn_momentum_min: float = 0.01
     loss_kind: ChamferKind = "l1"
-    # A model.pt (completion.train_run.export_checkpoint) whose weights start the run instead of
+    # A model.pt (completion.training_job.export_checkpoint) whose weights start the run instead of
     # random ones: fine-tuning. The optimiser and schedules start fresh.
     init_weights: str | None = None
 

@@ -17,7 +17,7 @@ from completion.config import CompletionConfig
 from completion.model import CompletionNet
 from completion.normalize import fit_partial
 from completion.pointops import farthest_point_sample_np
-from completion.train import load_checkpoint
+from completion.training import load_checkpoint
 
 # Shipped checkpoints are package data: found beside this file in a checkout and in a wheel.
 CHECKPOINTS_DIR = Path(__file__).resolve().parent / "checkpoints"
@@ -90,7 +90,7 @@ class NetworkCompleter:
     def from_checkpoint(
         cls, path: str | Path, min_points: int = 64, seed: int = 0
     ) -> NetworkCompleter:
-        """Load a checkpoint written by completion.train (model weights + config)."""
+        """Load a checkpoint written by completion.training (model weights + config)."""
         ckpt = load_checkpoint(path)
         model = CompletionNet(CompletionConfig.from_dict(ckpt["config"]))
         model.load_state_dict(ckpt["model"])

@@ -2,7 +2,7 @@
 models), for `bench completion eval`.
 
 Step 1, `write_rows`: per method and split, <out>/rows/<split>__<method>.csv with one row per view
-(metrics of completion/evaluate.py), headed by the command that made it. Methods can run in
+(metrics of completion/view_metrics.py), headed by the command that made it. Methods can run in
 separate processes. Step 2, `write_table`: <out>/table.md and table.csv from every rows file
 present: mean over objects of the per-object mean, the median over objects, the network against
 each baseline, and per-object tables.
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from completion.api import NetworkCompleter
-from completion.evaluate import (
+from completion.completer import NetworkCompleter
+from completion.view_metrics import (
     ACCURACY_FIELDS,
     METRICS,
     Method,

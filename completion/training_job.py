@@ -21,7 +21,7 @@ from torch.utils.data import ConcatDataset, Dataset
 from completion.config import CompletionConfig
 from completion.dataset import NpzShardDataset
 from completion.normalize import GtNormMode
-from completion.train import CHECKPOINT, TrainConfig, load_checkpoint, train
+from completion.training import CHECKPOINT, TrainConfig, load_checkpoint, train
 
 
 class InMemoryPairs(Dataset):

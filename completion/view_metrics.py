@@ -4,8 +4,8 @@ A method maps one world-frame partial cloud (and the camera centre it was seen f
 proposes for the whole object (world frame, m):
 - "none": the partial itself (no completion),
 - "mirror": `completion.mirror.MirrorCompleter` (merged = mirrored + observed),
-- "network": `completion.api.NetworkCompleter` (merged = 6144 predicted + 2048 observed, the paper's
-  PC = PM u PP).
+- "network": `completion.completer.NetworkCompleter` (merged = 6144 predicted + 2048 observed,
+  the paper's PC = PM u PP).
 
 Chamfer metrics are computed in the partial's normalised frame, as in the paper: both the proposal
 and the GT are mapped with the PARTIAL's T_p, S_p (`completion.normalize.fit_partial`), so
@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from completion.api import Completer, CompletionResult
+from completion.completer import Completer, CompletionResult
 from completion.metrics import ACCURACY_FIELDS, surface_accuracy
 from completion.mirror import MirrorCompleter
 from completion.normalize import fit_partial
