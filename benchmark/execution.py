@@ -36,9 +36,10 @@ from assets.kinova_gen3.robot import (
 from assets.ycb.catalog import ObjectSpec
 from benchmark.ground_truth import object_surface_points
 from benchmark.ik import GraspIk, GraspPlan, IkConfig, Infeasible
-from benchmark.oracle import oracle_grasps
+from benchmark.oracle import ORACLE_GRASP_POINTS, oracle_grasps
 from benchmark.rendering import make_renderer
 from benchmark.scene import Scene, SceneConfig, object_pose
+from benchmark.seeding import Stage, trial_rng
 from grasping.grasp import Grasp
 
 FailureReason = Literal["infeasible", "pushed", "missed", "slipped", "unstable"]
@@ -432,20 +433,17 @@ def save_frame_strip(frames: Sequence[np.ndarray], labels: Sequence[str], path: 
     strip.save(path)
 
 
-def _object_mjcf(obj: Any) -> tuple[Path, str]:
-    """(MJCF path, name) of an object given as a path, a BuiltObject or an ObjectSpec."""
+def _object_mjcf(obj: Any) -> tuple[Path, str, str]:
+    """(MJCF path, name, id) of an object given as a path, a BuiltObject or an ObjectSpec."""
     if isinstance(obj, (str, Path)):
-        return Path(obj), Path(obj).stem
+        return Path(obj), Path(obj).stem, Path(obj).stem
     if hasattr(obj, "mjcf_path"):
-        return Path(obj.mjcf_path), obj.spec.name
+        return Path(obj.mjcf_path), obj.spec.name, obj.spec.id
     if isinstance(obj, ObjectSpec):
         from assets.ycb.build import build_object
 
-        return build_object(obj, progress=True).mjcf_path, obj.name
+        return build_object(obj, progress=True).mjcf_path, obj.name, obj.id
     raise TypeError(f"expected an MJCF path, a BuiltObject or an ObjectSpec, got {type(obj)!r}")
-
-
-ORACLE_POINTS = 10_000
 
 
 def run_grasp_job(
@@ -466,7 +464,7 @@ def run_grasp_job(
     from a fixed camera (start, pre-grasp, grasp, closed, lifted, held). Needs MUJOCO_GL=egl.
     Returns the dict written to result.json.
     """
-    mjcf, name = _object_mjcf(obj)
+    mjcf, name, object_id = _object_mjcf(obj)
     scene = Scene(mjcf, scene_config)
     executor = GraspExecutor(scene, config)
     pose = object_pose(pose_index, seed, scene.config.workspace)
@@ -475,9 +473,9 @@ def run_grasp_job(
     if isinstance(grasp, str):
         if grasp != "oracle":
             raise ValueError(f"grasp must be 'oracle' or a list of Grasps, got {grasp!r}")
-        points, normals = object_surface_points(
-            scene, ORACLE_POINTS, np.random.default_rng([seed, pose_index]), "hulls"
-        )
+        # The trial's own detection stream (benchmark.seeding), keyed like every other stage.
+        rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
+        points, normals = object_surface_points(scene, ORACLE_GRASP_POINTS, rng, "hulls")
         grasps = oracle_grasps(points, normals, scene.config.table_top_z)
     else:
         grasps = list(grasp)

@@ -29,7 +29,7 @@ from benchmark.seeding import Stage, trial_rng
 from benchmark.world import Snapshot, World, WorldConfig
 from completion.metrics import ACCURACY_FIELDS, surface_accuracy
 from completion.visibility import DepthView
-from grasping.detector import DetectionDiagnostics, Detector, GPDDetector
+from grasping.detector import DetectionDiagnostics, Detector, SeenAwareDetector
 from grasping.grasp import Grasp
 
 # The paper keeps GPD's top V = 5 grasps and executes the best feasible one.
@@ -196,7 +196,7 @@ def complete_and_detect(
     t1 = time.perf_counter()
     camera = context.camera_pos_world
     diagnostics, timings = None, {}
-    if isinstance(detector, GPDDetector):  # it also takes the seen flags
+    if isinstance(detector, SeenAwareDetector):
         result = detector.detect(points, camera, seen)
         grasps, diagnostics, timings = result.grasps, result.diagnostics, result.timings
         reason = diagnostics.reason

@@ -6,7 +6,7 @@ import functools
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Literal, Protocol
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 import torch
@@ -40,10 +40,25 @@ class Detector(Protocol):
     """A grasp detector: world points (N, 3) and camera position (3,) -> grasps, best first.
 
     A detector may also have a `no_grasp_reason: str` attribute, read after a call that returned
-    no grasp: the benchmark writes it into the trial's message ("no grasp detected: ...").
+    no grasp: the benchmark writes it into the trial's message ("no grasp detected: ..."). One
+    that also implements SeenAwareDetector gets the seen flags and reports its diagnostics.
     """
 
     def __call__(self, points_world: np.ndarray, camera_pos_world: np.ndarray) -> list[Grasp]: ...
+
+
+@runtime_checkable
+class SeenAwareDetector(Protocol):
+    """A detector told which points the camera observed (seen (N,) bool; None: all of them, as
+    for a partial cloud), returning its grasps with diagnostics and stage timings. GPDDetector
+    implements it; the benchmark calls detect() on any detector that does."""
+
+    def detect(
+        self,
+        points_world: np.ndarray,
+        camera_pos_world: np.ndarray,
+        seen: np.ndarray | None = None,
+    ) -> DetectionResult: ...
 
 
 @dataclass(frozen=True)
