@@ -271,7 +271,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     if outcome.n_missing:
         print(
-            f"bench run: {outcome.n_missing} trials missing (a worker died): rerun to finish",
+            f"bench run: {outcome.n_missing} trials missing: rerun the same command to finish",
             file=sys.stderr,
         )
         return 1
