@@ -166,21 +166,11 @@ class LeNetScorer:
             raise ValueError(f"batch_size must be at least 1, got {batch_size}")
         per_image, half = images.size * images.size, images.size // 2
         n_batches = -(-images.count // batch_size)
-        pixels = torch.zeros(n_batches * batch_size * per_image * images.channels, dtype=self.dtype)
-        if images.parts:
-            # One index_copy_ of every value into the flat buffer (~2x faster than indexing by
-            # pixel and channel range), at (space-to-depth row) * channels + channel.
-            index, values = [], []
-            for part in images.parts:
-                rows = part.pixel + self._rows_delta[part.pixel % per_image]
-                first = rows * images.channels + part.channel
-                index.append((first[:, None] + np.arange(part.values.shape[1])).reshape(-1))
-                values.append(part.values.reshape(-1))
-            pixels.index_copy_(
-                0,
-                torch.from_numpy(np.concatenate(index)),
-                torch.from_numpy(np.concatenate(values)).to(self.dtype),
-            )
+        pixels = torch.zeros(n_batches * batch_size * per_image, images.channels, dtype=self.dtype)
+        for part in images.parts:
+            rows = part.pixel + self._rows_delta[part.pixel % per_image]
+            channels = slice(part.channel, part.channel + part.values.shape[1])
+            pixels[torch.from_numpy(rows), channels] = torch.from_numpy(part.values).to(self.dtype)
         batched = pixels.view(n_batches, batch_size, half, half, 4 * images.channels)
         out = [self._margins_s2d(batch) for batch in batched]
         return torch.cat(out)[: images.count] if out else torch.zeros(0)
@@ -188,12 +178,11 @@ class LeNetScorer:
     def _margins_s2d(self, s2d: torch.Tensor) -> torch.Tensor:
         """Margins of space-to-depth images (B, H/2, W/2, 4 C) (contiguous, self.dtype)."""
         x = F.conv2d(s2d.permute(0, 3, 1, 2), self._w1, self._b1).permute(0, 2, 3, 1)
-        b, h, w, c = x.shape
-        # Max over the 4 channel groups as two halvings of (pixels, channels) rows: same values,
-        # ~30% faster than four strided quarters.
-        x = x.reshape(-1, c)
-        x = torch.maximum(x[:, : c // 2], x[:, c // 2 :])
-        x = torch.maximum(x[:, : c // 4], x[:, c // 4 :]).view(b, h, w, c // 4)
+        o = x.shape[3] // 4
+        x = torch.maximum(
+            torch.maximum(x[..., :o], x[..., o : 2 * o]),
+            torch.maximum(x[..., 2 * o : 3 * o], x[..., 3 * o :]),
+        )
         x = _max_pool2(F.conv2d(x.permute(0, 3, 1, 2), self._w2, self._b2).permute(0, 2, 3, 1))
         hidden = F.linear(x.reshape(len(x), -1), self._fc1_w, self._fc1_b).float()
         return margin_scores(F.linear(F.relu(hidden), self._fc2_w, self._fc2_b))

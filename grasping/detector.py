@@ -9,7 +9,6 @@ from dataclasses import asdict, dataclass, field
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
-import torch
 from scipy.spatial import cKDTree
 
 from grasping.antipodal import antipodal_scores
@@ -73,8 +72,7 @@ class DetectorConfig:
         None when the table is unknown.
     scorer: "cnn" (LeNet on grasp images: the classifier passed to detect(), else the shipped
         15-channel one, grasping.classifier.DEFAULT_WEIGHTS) or "antipodal" (geometry).
-    image_batch: candidates per CNN batch (images are made for 4 batches at a time, which
-        changes no image); every CNN batch has exactly this many images
+    image_batch: candidates per image + CNN batch; every CNN batch has exactly this many images
         (the last one padded), so a score does not depend on the other candidates. 32 keeps a
         batch's activations in the CPU caches (fastest here; 128 is ~25% slower).
     cnn_dtype: arithmetic of the CNN's convolutions and FC1: "bfloat16" (~4x faster where the CPU
@@ -246,12 +244,8 @@ def _batch_scorer(
         t0 = time.perf_counter()
         images = candidate_sparse_images(cloud, cands, occlusion, cfg)
         t1 = time.perf_counter()
-        # One CNN batch at a time: densifying them all at once leaves the CPU caches.
-        scores = [
-            scorer.sparse_margins(images.images(start, start + cfg.image_batch), cfg.image_batch)
-            for start in range(0, len(cands), cfg.image_batch)
-        ]
-        return torch.cat(scores).double().numpy(), t1 - t0, time.perf_counter() - t1
+        scores = scorer.sparse_margins(images, cfg.image_batch).double().numpy()
+        return scores, t1 - t0, time.perf_counter() - t1
 
     return cnn
 
@@ -275,14 +269,8 @@ class _ChunkResult:
     busy: dict[str, float]  # seconds spent per stage (candidates, images, scoring)
 
 
-# Images are made for this many CNN batches at a time: numpy's per-call overheads dominate at 32
-# images (~1.4x slower). The CNN batches, and so the scores, are the same.
-_BATCHES_PER_GROUP = 4
-
-
 def _search_and_score_chunk(job: _ChunkJob, classifier: LeNet | None) -> _ChunkResult:
-    """Search the hands of job's samples and score them in CNN batches of cfg.image_batch (the
-    images of _BATCHES_PER_GROUP batches made together)."""
+    """Search the hands of job's samples and score them in batches of cfg.image_batch."""
     t0 = time.perf_counter()
     tree = cKDTree(job.cloud.points_world)
     settings = job.cfg.candidate_settings()
@@ -291,10 +279,9 @@ def _search_and_score_chunk(job: _ChunkJob, classifier: LeNet | None) -> _ChunkR
     score_batch = _batch_scorer(job.cloud, job.camera_pos_world, job.cfg, job.hand, classifier)
     busy = {"candidates": t1 - t0, "images": time.perf_counter() - t1, "scoring": 0.0}
     scores = []
-    group = job.cfg.image_batch * _BATCHES_PER_GROUP
-    for start in range(0, len(cands), group):
+    for start in range(0, len(cands), job.cfg.image_batch):
         part, seconds_images, seconds_scoring = score_batch(
-            subset(cands, slice(start, start + group))
+            subset(cands, slice(start, start + job.cfg.image_batch))
         )
         scores.append(part)
         busy["images"] += seconds_images

@@ -116,8 +116,7 @@ def _pixels(uvw: np.ndarray, geo: ImageGeometry) -> tuple[np.ndarray, np.ndarray
 @dataclass(frozen=True)
 class PixelValues:
     """Channels [channel, channel + k) of some pixels: values (P, k) float32 at pixels (P,) int64,
-    each pixel = (candidate * size + row) * size + col. Pixels are unique and sorted within one
-    PixelValues."""
+    each pixel = (candidate * size + row) * size + col. Pixels are unique within one PixelValues."""
 
     pixel: np.ndarray
     channel: int
@@ -134,16 +133,6 @@ class SparseGraspImages:
     channels: int
     size: int
     parts: tuple[PixelValues, ...]
-
-    def images(self, start: int, stop: int) -> SparseGraspImages:
-        """Images start..stop-1 (clipped to count) as SparseGraspImages of their own."""
-        start, stop = min(start, self.count), min(stop, self.count)
-        first, last = start * self.size * self.size, stop * self.size * self.size
-        parts = []
-        for part in self.parts:
-            lo, hi = np.searchsorted(part.pixel, (first, last))
-            parts.append(PixelValues(part.pixel[lo:hi] - first, part.channel, part.values[lo:hi]))
-        return SparseGraspImages(stop - start, self.channels, self.size, tuple(parts))
 
     def dense(self) -> np.ndarray:
         """(count, channels, size, size) float32: a view of pixel-major (count, size, size,
