@@ -33,3 +33,19 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(old)
+
+
+def start_run_and_wait_for_a_row(cmd: list[str], cwd: Path, csv_path: Path, timeout_s: float):
+    """Popen `cmd` (a `bench run`) and return it once csv_path holds a trial row (or the run
+    ended, or timeout_s passed): the moment a kill-and-resume test kills the run."""
+    import subprocess
+    import time
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and proc.poll() is None:
+        if csv_path.exists() and csv_path.read_text().count("\n") >= 2:  # header + 1 trial
+            break
+        time.sleep(0.05)
+    return proc

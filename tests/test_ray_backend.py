@@ -13,11 +13,11 @@ import socket
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import start_run_and_wait_for_a_row
 
 from benchmark.runner import RunConfig, read_trials, run_benchmark
 from benchmark.scheduling import Job
@@ -142,13 +142,8 @@ def test_resume_after_the_driver_is_killed(cluster: str, tmp_path: Path) -> None
     cmd += ["--workers", "1", "--out"]
     cmd += [str(tmp_path), "--quiet", "--no-save-artifacts"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)
     csv_path = tmp_path / "trials.csv"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if csv_path.exists() and csv_path.read_text().count("\n") >= 2:  # header + 1 trial
-            break
-        time.sleep(0.05)
+    proc = start_run_and_wait_for_a_row(cmd, REPO, csv_path, timeout_s=120)
     proc.kill()  # SIGKILL: no clean-up in the driver
     proc.communicate(timeout=60)
     partial = read_trials(csv_path)

@@ -9,11 +9,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import start_run_and_wait_for_a_row
 
 from benchmark.files import read_ply
 from benchmark.methods import (
@@ -155,13 +155,8 @@ def test_kill_and_resume_gives_one_row_per_trial(tiny_run: Path, tmp_path: Path)
         "--no-save-artifacts",
     ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)
     csv_path = tmp_path / "trials.csv"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None:
-        if csv_path.exists() and csv_path.read_text().count("\n") >= 2:  # header + 1 trial
-            break
-        time.sleep(0.05)
+    proc = start_run_and_wait_for_a_row(cmd, REPO, csv_path, timeout_s=60)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
