@@ -35,6 +35,7 @@ from benchmark.trial import (
     snapshot_cloud,
 )
 from benchmark.world import World, WorldConfig
+from completion.completer import TooFewPointsError
 from completion.visibility import DepthView
 from grasping.detector import Detector, GPDDetector
 from grasping.hand import HandGeometry
@@ -182,7 +183,12 @@ def run_cloud_detect_job(
             "reach below the surface the object stands on"
         )
     detector = _configured(method, detector, changes)
-    found = complete_and_detect(method, detector, points, _cloud_context(camera, seed, method.name))
+    try:
+        found = complete_and_detect(
+            method, detector, points, _cloud_context(camera, seed, method.name)
+        )
+    except TooFewPointsError as exc:
+        raise CloudFileError(f"{source or 'the cloud'} ({len(points)} points): {exc}") from None
     identity = {"cloud": source, "seed": seed, "table_z": table_z}
     summary = _summary(identity, method, detector, found, points, camera, {}, notes)
     if out_dir is not None:

@@ -42,15 +42,20 @@ class Completer(Protocol):
     def __call__(self, points_world: np.ndarray) -> CompletionResult: ...
 
 
+class TooFewPointsError(ValueError):
+    """A cloud with fewer points than a completer needs (bad input, not a bug)."""
+
+
 def validate_points(points_world: np.ndarray, min_points: int) -> np.ndarray:
-    """(N, 3) finite float64 copy of `points_world`, or ValueError saying what is needed."""
+    """(N, 3) finite float64 copy of `points_world`, or ValueError saying what is needed
+    (TooFewPointsError for too small a cloud)."""
     pts = np.asarray(points_world, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"points_world must have shape (N, 3), got {pts.shape}")
     if not np.isfinite(pts).all():
         raise ValueError("points_world contains NaN or inf: drop invalid depth pixels first")
     if len(pts) < min_points:
-        raise ValueError(
+        raise TooFewPointsError(
             f"completion needs at least {min_points} observed points, got {len(pts)}: move the "
             "camera closer or check the segmentation"
         )
