@@ -1,29 +1,24 @@
 """Check a faster detector against the old one: same grasps? how much faster? (1 torch thread).
 
-Run (after copying the unchanged grasping package to OLD/old_grasping, its imports renamed):
-    mkdir -p /tmp/old_grasping && cp -r grasping /tmp/old_grasping/old_grasping
-    sed -i 's/from grasping\\./from old_grasping./' /tmp/old_grasping/old_grasping/*.py
-    python scripts/timing/detection_speed.py --old /tmp/old_grasping \
-        --clouds '/tmp/det_clouds/*.npz'
+Run (the old detector is grasping/ at git revision REV, loaded as `old_grasping`; the clouds are
+written once, from the benchmark, into --clouds-dir):
+    python scripts/timing/detection_speed.py --baseline-rev REV --clouds-dir /tmp/det_clouds \
+        --objects all --poses 2 --runs 3
 
-Clouds: .npz files with `points` (N, 3) world (m) and `camera` (3,) world (m), e.g. the
-benchmark's partial clouds (benchmark.world.World.snapshot(...).perception.object_cloud) and the
-merged clouds of its completion method; the detector runs in-process with torch limited to one
-thread, as in a `bench run` worker, with the benchmark's settings (DetectorConfig with the table
-plane z = 0, the shipped LeNet, cnn_dtype auto).
-Exactness, per cloud: the candidates (bases, frames, widths), their scores and the top-5 grasps of
-the new code are compared with the old code's, bit for bit (np.array_equal on float64).
-Timing: --runs rounds of old, new, old, new... per cloud (after one warm-up each); per cloud the
-ratio new / old of the median seconds per stage (DetectionResult.timings) and of the wall time of
-detect(); printed: the median of those ratios over the clouds, and the absolute medians.
-"""
+Clouds: for each object and pose 0..--poses-1 of seed 0, the benchmark's partial cloud
+(benchmark.world.World.snapshot(...).perception.object_cloud) and, with --merged, the merged cloud
+of gpd+completion, as .npz (`points` (N, 3) world m, `camera` (3,) world m); an existing folder is
+reused. The detector runs in-process with torch limited to one thread, as in a `bench run` worker,
+with the benchmark's settings (DetectorConfig with the table plane z = 0, the shipped LeNet,
+cnn_dtype auto)."""
 
 from __future__ import annotations
 
 import argparse
-import glob
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -32,12 +27,67 @@ from benchmark.threads import limit_threads
 STAGES = ("preprocess", "candidates", "images", "scoring")
 
 
+REPO = Path(__file__).resolve().parents[2]
+
+
 def _parse() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--old", type=Path, required=True, help="folder holding old_grasping/")
-    parser.add_argument("--clouds", required=True, help="glob of .npz clouds (points, camera)")
+    parser.add_argument("--baseline-rev", required=True, help="git revision of the old grasping/")
+    parser.add_argument(
+        "--clouds-dir", type=Path, required=True, help="the .npz clouds (made once)"
+    )
+    parser.add_argument("--objects", default="all", help="objects of the clouds (default all)")
+    parser.add_argument("--poses", type=int, default=2, help="poses 0..N-1 of seed 0")
+    parser.add_argument("--merged", action="store_true", help="also gpd+completion's clouds")
     parser.add_argument("--runs", type=int, default=3, help="timed (old, new) rounds per cloud")
     return parser.parse_args()
+
+
+def _old_package(rev: str) -> Path:
+    """grasping/ at `rev` as the package old_grasping in a temporary folder (imports renamed)."""
+    root = Path(tempfile.mkdtemp(prefix="old_grasping-"))
+    package = root / "old_grasping"
+    names = subprocess.run(
+        ["git", "ls-tree", "-r", "--name-only", rev, "grasping/"],
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split()
+    for name in names:
+        blob = subprocess.run(
+            ["git", "show", f"{rev}:{name}"], cwd=REPO, check=True, capture_output=True
+        ).stdout
+        target = package / Path(name).relative_to("grasping")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if name.endswith(".py"):
+            blob = blob.replace(b"from grasping.", b"from old_grasping.")
+            blob = blob.replace(b"import grasping.", b"import old_grasping.")
+        target.write_bytes(blob)
+    return root
+
+
+def _write_clouds(folder: Path, objects: str, poses: int, merged: bool) -> None:
+    """The benchmark's clouds as .npz files (see the module docstring)."""
+    import numpy as np
+
+    from benchmark.methods import CompletionContext, resolve_method
+    from benchmark.world import World, WorldConfig, resolve_and_build, resolve_objects
+
+    folder.mkdir(parents=True, exist_ok=True)
+    completer = resolve_method("gpd+completion").completer_factory if merged else None
+    for spec in resolve_objects(objects):
+        _, built = resolve_and_build(spec.id)
+        with World(built, WorldConfig()) as world:
+            for pose in range(poses):
+                cloud = world.snapshot(pose, 0).perception.object_cloud
+                points = np.asarray(cloud.points_world, float)
+                camera = np.asarray(cloud.camera_pos_world, float)
+                np.savez(folder / f"{spec.id}_{pose}_partial.npz", points=points, camera=camera)
+                if completer is not None:
+                    context = CompletionContext(camera, np.random.default_rng(pose), None, None)
+                    out = completer(context)(points).merged_world
+                    np.savez(folder / f"{spec.id}_{pose}_merged.npz", points=out, camera=camera)
 
 
 def _scored_candidates(module, cfg, classifier, points, camera):  # noqa: ANN001, ANN202
@@ -56,7 +106,9 @@ def _scored_candidates(module, cfg, classifier, points, camera):  # noqa: ANN001
 def main() -> None:
     args = _parse()
     limit_threads(1)
-    sys.path.insert(0, str(args.old.resolve()))
+    if not any(args.clouds_dir.glob("*.npz")):
+        _write_clouds(args.clouds_dir, args.objects, args.poses, args.merged)
+    sys.path.insert(0, str(_old_package(args.baseline_rev)))
     import numpy as np
     import old_grasping.detector as old
     import torch
@@ -64,9 +116,7 @@ def main() -> None:
     import grasping.detector as new
 
     torch.set_num_threads(1)
-    files = sorted(glob.glob(args.clouds))
-    if not files:
-        raise SystemExit(f"no clouds match {args.clouds!r}: write them first (see the docstring)")
+    files = sorted(str(f) for f in args.clouds_dir.glob("*.npz"))
     setups = {
         "old": (old, old.DetectorConfig(table_z=0.0), old.default_classifier()),
         "new": (new, new.DetectorConfig(table_z=0.0), new.default_classifier()),
