@@ -5,12 +5,11 @@ detected once; then the trial's execution (IK checks of the top 5, approach, clo
 runs from the same settled state with the baseline's GraspExecutor and this checkout's, in
 alternating order, `--repeats` times. Prints per trial whether the outcome is identical (result
 fields, the executed grasp, the final MuJoCo qpos bit for bit) and the median new/old time ratio,
-then the median ratio over all runs. Keep a copy of the baseline modules first, e.g.
+then the median ratio over all runs. The baseline is benchmark/execution.py and ik.py at a git
+revision, e.g. the one before the change:
 
-    mkdir -p /tmp/old_exec && git show HEAD:benchmark/execution.py > /tmp/old_exec/execution.py \\
-        && git show HEAD:benchmark/ik.py > /tmp/old_exec/ik.py
     OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb MUJOCO_GL=egl \\
-        python scripts/timing/execution_ab.py --baseline /tmp/old_exec \\
+        python scripts/timing/execution_ab.py --baseline-rev d15134f \\
         --objects 001_chips_can,025_mug,021_bleach_cleanser,052_extra_large_clamp --repeats 3
 """
 
@@ -19,13 +18,17 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 from benchmark.threads import limit_threads
+
+REPO = Path(__file__).resolve().parents[2]
 
 limit_threads(1)
 
@@ -59,6 +62,17 @@ def load_baseline(folder: Path) -> ModuleType:
         sys.modules["benchmark.ik"] = current_ik
 
 
+def _baseline_folder(rev: str) -> Path:
+    """benchmark/execution.py and ik.py at git revision `rev`, in a temporary folder."""
+    folder = Path(tempfile.mkdtemp(prefix="old_exec-"))
+    for name in ("execution.py", "ik.py"):
+        blob = subprocess.run(
+            ["git", "show", f"{rev}:benchmark/{name}"], cwd=REPO, check=True, capture_output=True
+        ).stdout
+        (folder / name).write_bytes(blob)
+    return folder
+
+
 def run_once(runner: TrialRunner, state: mujoco.MjData, grasps: list, executor: Any) -> tuple:
     """(seconds, outcome) of one execution from the settled `state`."""
     scene = runner.world.scene
@@ -84,13 +98,13 @@ def run_once(runner: TrialRunner, state: mujoco.MjData, grasps: list, executor: 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--baseline", type=Path, required=True)
+    parser.add_argument("--baseline-rev", required=True, help="git revision of the old modules")
     parser.add_argument("--objects", default="001_chips_can,025_mug,021_bleach_cleanser")
     parser.add_argument("--poses", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
 
-    baseline = load_baseline(args.baseline)
+    baseline = load_baseline(_baseline_folder(args.baseline_rev))
     catalog = load_catalog()
     method = resolve_method("gpd")
     ratios: list[float] = []
