@@ -49,7 +49,7 @@ from benchmark.methods import (
     method_name,
     resolve_method,
 )
-from benchmark.scheduling import Job, WorkerStartupError
+from benchmark.scheduling import Job
 from benchmark.seeding import check_benchmark_seed
 from benchmark.trial import COLUMNS, TrialKey, TrialRunner, blank_row, trial_key
 from benchmark.workers import run_in_workers
@@ -306,10 +306,8 @@ def _job_rows(job: Job, config: RunConfig, out_dir: Path) -> Iterator[dict[str, 
         runner = TrialRunner(built, methods, config.world, artefacts)
     except Exception as exc:  # recorded per trial, the run goes on
         message = f"{type(exc).__name__}: {exc}"
-        for pose, methods_at_pose in job.poses:
-            for name in methods_at_pose:
-                oid = job.object_id
-                yield blank_row(oid, oid, pose, config.seed, name, "error", message)
+        for pose, name in job.trials():
+            yield _error_row(job, pose, name, message, config.seed)
         return
     try:
         for pose, methods_at_pose in job.poses:
@@ -343,7 +341,8 @@ def _run_in_process(
     return 0
 
 
-def _lost_row(job: Job, pose: int, method: str, message: str, seed: int) -> dict[str, Any]:
+def _error_row(job: Job, pose: int, method: str, message: str, seed: int) -> dict[str, Any]:
+    """The `error` row of one of job's trials (its World failed, or its worker died)."""
     return blank_row(job.object_id, job.object_id, pose, seed, method, "error", message)
 
 
@@ -351,17 +350,14 @@ def _run_in_workers(
     jobs: list[Job], config: RunConfig, out_dir: Path, emit: Callable[[dict], None]
 ) -> int:
     """Returns the number of workers that died (each cost one trial, recorded as `error`)."""
-    try:
-        return run_in_workers(
-            jobs,
-            config.workers,
-            functools.partial(_job_rows, config=config, out_dir=out_dir),
-            emit,
-            functools.partial(_lost_row, seed=config.seed),
-            setup=_limit_threads,
-        )
-    except WorkerStartupError as exc:
-        raise RunError(str(exc)) from None
+    return run_in_workers(
+        jobs,
+        config.workers,
+        _job_rows_into(out_dir, config),
+        emit,
+        functools.partial(_error_row, seed=config.seed),
+        setup=_limit_threads,
+    )
 
 
 def _job_rows_into(out_dir: Path, config: RunConfig) -> Callable[[Job], Iterator[dict]]:
@@ -379,19 +375,16 @@ def _run_on_ray(
     """Returns the number of Ray actors that died (each cost one trial, recorded as `error`)."""
     from benchmark.ray_backend import run_on_ray
 
-    try:
-        return run_on_ray(
-            ray,
-            jobs,
-            actors,
-            functools.partial(_job_rows_into, config=config),
-            emit,
-            functools.partial(_lost_row, seed=config.seed),
-            out_dir if config.save_artifacts else None,
-            setup=_limit_threads,
-        )
-    except WorkerStartupError as exc:
-        raise RunError(str(exc)) from None
+    return run_on_ray(
+        ray,
+        jobs,
+        actors,
+        functools.partial(_job_rows_into, config=config),
+        emit,
+        functools.partial(_error_row, seed=config.seed),
+        out_dir if config.save_artifacts else None,
+        setup=_limit_threads,
+    )
 
 
 @contextlib.contextmanager
@@ -474,12 +467,9 @@ def _run_locked(
     wanted = {(o, p, config.seed, m) for o in object_ids for p in poses for m in names}
     ray, workers = None, config.workers
     if config.backend == "ray":
-        from benchmark.ray_backend import RayUnavailableError, cluster_cpus, connect
+        from benchmark.ray_backend import cluster_cpus, connect
 
-        try:
-            ray = connect(config.ray_address)
-        except RayUnavailableError as exc:
-            raise RunError(str(exc)) from None
+        ray = connect(config.ray_address)  # RayUnavailableError is a UserError
         workers = config.workers or cluster_cpus(ray)
     jobs = plan_jobs(object_ids, config.trials, names, config.seed, log.done, workers)
     n_todo = sum(len(ms) for job in jobs for _, ms in job.poses)
@@ -546,13 +536,13 @@ def _run_locked(
     summary = None
     wall = time.perf_counter() - t_start
     # Worker-seconds of every invocation into this folder: the denominator of timing.md's shares.
-    worker_s = previous.get("worker_s", 0.0) + wall * max(1, config.workers)
+    worker_s = previous.get("worker_s", 0.0) + wall * max(1, workers)
     if len(trials):
         from benchmark.report import write_report
         from benchmark.timing import write_timing
 
         summary = write_report(out_dir, trials, names, labels)
-        write_timing(out_dir, trials, names, wall, worker_s, config.workers)
+        write_timing(out_dir, trials, names, wall, worker_s, workers)
     meta.update(status="complete" if missing == 0 else "incomplete", wall_s=wall)
     meta.update(worker_s=worker_s, workers_crashed=crashed)
     write_json(run_json, meta)

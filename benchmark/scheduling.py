@@ -19,12 +19,14 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from assets.errors import UserError
+
 STARTUP_FAILURES = 3
 
 Row = dict[str, Any]
 
 
-class WorkerStartupError(RuntimeError):
+class WorkerStartupError(UserError, RuntimeError):
     """Workers die before running anything (e.g. a broken install): the run cannot go on."""
 
 

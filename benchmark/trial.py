@@ -166,8 +166,8 @@ class MethodDetection:
     predicted_world: (P, 3) the points the completer added; None without a completer.
     seen: (N,) bool, which points of points_world the camera observed; None without a completer.
     grasps: best first, at most TOP_K.
-    diagnostics: GPD's counts and, with no grasp, the reason (None for other detectors).
-    detector_timings_s: GPD's seconds per stage ({} for other detectors).
+    diagnostics: a SeenAwareDetector's counts and, with no grasp, the reason (None otherwise).
+    detector_timings_s: a SeenAwareDetector's seconds per stage ({} otherwise).
     """
 
     points_world: np.ndarray
