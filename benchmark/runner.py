@@ -193,7 +193,7 @@ def _jsonable(value: Any) -> Any:
 
 def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
-    for name in ("mujoco", "torch", "numpy", "sim3dsgrasp", "mink", "scipy"):
+    for name in ("mujoco", "torch", "numpy", "sim3dsgrasp", "mink", "scipy", "numba"):
         try:
             out[name] = version(name)
         except PackageNotFoundError:

@@ -1,4 +1,5 @@
-"""GPD hand candidate generation, vectorised over samples, orientations and finger placements.
+"""GPD hand candidate generation: every sample, orientation and finger placement is tested (the
+point-by-point search runs compiled, in grasping.hand_search).
 
 Hand frame of a candidate (GPD): columns [approach, binormal (closing), axis] with
 axis = approach x binormal. Hand coordinates of a point q relative to a hand whose base centre is b:
@@ -16,6 +17,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from grasping.hand import HandGeometry
+from grasping.hand_search import normal_moments, search_hands
 from grasping.neighbours import ball_pairs, box_pairs
 from grasping.preprocess import Cloud
 
@@ -86,12 +88,7 @@ def local_frames(
     """
     tree = cKDTree(cloud.points_world) if tree is None else tree
     query, index = ball_pairs(tree, cloud.points_world[sample_index], radius_m)
-    n = cloud.normals_world[index]
-    outer = (n[:, :, None] * n[:, None, :]).reshape(-1, 9)
-    m = np.stack(
-        [np.bincount(query, weights=outer[:, k], minlength=len(sample_index)) for k in range(9)],
-        axis=1,
-    ).reshape(-1, 3, 3)
+    m = normal_moments(query, index, cloud.normals_world, len(sample_index)).reshape(-1, 3, 3)
     _, vecs = np.linalg.eigh(m)
     normal, axis = vecs[:, :, 2], vecs[:, :, 0]
     flip = np.einsum("ij,ij->i", normal, cloud.normals_world[sample_index]) < 0
@@ -116,22 +113,6 @@ def _lateral_bins(offsets: np.ndarray, half_a: float, half_outer: float) -> tupl
     finger = (lateral >= half_a) & (lateral <= half_outer)
     gap = lateral < half_a
     return edges, finger, gap
-
-
-def _first_hit(binmin: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """(S, P) smallest approach coordinate over the bins that table (B, P) marks, per sample."""
-    return np.where(table[None, :, :], binmin[:, :, None], np.inf).min(axis=1)
-
-
-def _middle_of_longest_run(valid: np.ndarray) -> np.ndarray:
-    """Index of the middle placement of the longest run of valid placements per row (R, P)."""
-    run = np.zeros(valid.shape, dtype=np.int64)
-    run[:, 0] = valid[:, 0]
-    for k in range(1, valid.shape[1]):
-        run[:, k] = (run[:, k - 1] + 1) * valid[:, k]
-    end = run.argmax(axis=1)
-    length = run[np.arange(len(run)), end]
-    return end - length // 2
 
 
 @dataclass(frozen=True)
@@ -182,7 +163,7 @@ def candidates_at(
     settings: CandidateSettings,
     tree: cKDTree | None = None,
 ) -> tuple[HandCandidates, CandidateCounts]:
-    """The collision-free GPD hands at the given samples (sorted cloud indices), ordered by sample
+    """The collision-free GPD hands at the given samples (cloud indices), ordered by sample (index)
     then orientation, with their counts. Each sample's hands depend on that sample alone, so the
     samples may be split into chunks (processed in any order) and the results concatenated.
     tree: a cKDTree of cloud.points_world, when the caller has one.
@@ -197,97 +178,70 @@ def candidates_at(
     # Rotations about the curvature axis keep the hand axis fixed: axis = -curvature axis.
     hand_axis = -curv_axis
     half = np.array([geo.reach_plane, geo.reach_plane, hand.hand_height / 2])
-    frames = np.stack([normal, binormal, hand_axis], axis=2)
-    pair_sample, _, nbw = box_pairs(cloud.points_world, centres, frames, -half, half)
-    rn, rb = nbw[:, 0], nbw[:, 1]
-    near = rn**2 + rb**2 <= geo.reach_plane**2
-    pair_sample, rn, rb = pair_sample[near], rn[near], rb[near]
-    counts.samples = n_samples
-
+    angles = -np.pi / 2 + np.arange(settings.num_orientations) * np.pi / settings.num_orientations
+    cos, sin = np.cos(angles), np.sin(angles)
     half_a, half_outer = hand.aperture / 2, hand.outer_diameter / 2
     edges, finger_tab, gap_tab = _lateral_bins(geo.offsets, half_a, half_outer)
-    angles = -np.pi / 2 + np.arange(settings.num_orientations) * np.pi / settings.num_orientations
-    out_base, out_frames, out_width, out_sample = [], [], [], []
-    for theta in angles:
-        c, s = np.cos(theta), np.sin(theta)
-        u = -(c * rn + s * rb)  # along approach = -(rotated normal)
-        v = -s * rn + c * rb  # along the rotated binormal
-        in_reach = (u >= geo.u_min) & (u <= geo.u_max)
-        us, vs, seg = u[in_reach], v[in_reach], pair_sample[in_reach]
-        n_bins = finger_tab.shape[0]
-        binmin = np.full(n_samples * n_bins, np.inf)
-        np.minimum.at(binmin, seg * n_bins + np.searchsorted(edges, vs, side="right"), us)
-        binmin = binmin.reshape(n_samples, n_bins)
-        first_finger = _first_hit(binmin, finger_tab)
-        first_gap = _first_hit(binmin, gap_tab)
-        # Classify each placement at the initial depth (palm, then fingers, then empty closing).
-        palm_hit = (first_finger < geo.d0) | (first_gap < geo.d0)
-        finger_hit = ~palm_hit & (first_finger <= geo.d0 + hand.hand_depth)
-        empty = ~palm_hit & ~finger_hit & (first_gap > geo.d0 + hand.hand_depth)
-        valid = ~(palm_hit | finger_hit | empty)
-        counts.hands_tested += valid.size
-        counts.rejected_palm_collision += int(palm_hit.sum())
-        counts.rejected_finger_collision += int(finger_hit.sum())
-        counts.rejected_empty_closing += int(empty.sum())
-        feasible = np.flatnonzero(valid.any(axis=1))
-        counts.hands_feasible += len(feasible)
-        if len(feasible) == 0:
-            continue
-        pick = _middle_of_longest_run(valid[feasible])
-        f_min = first_finger[feasible, pick]
-        g_min = first_gap[feasible, pick]
-        # Deepen in steps while the fingers stay clear and the palm stays behind the object.
-        step = settings.deepen_step_m
-        j_finger = np.ceil((f_min - hand.hand_depth - geo.d0) / step - 1e-9) - 1
-        j_gap = np.floor((g_min - geo.d0) / step + 1e-9)
-        depth_steps = np.minimum(np.minimum(j_finger, j_gap), geo.num_deepen)
-        base_u = geo.d0 + depth_steps * step
-        offset = geo.offsets[pick]
-        # Width: extent along the binormal of the points in the closing region at the final depth.
-        chosen = np.full(n_samples, -1)
-        chosen[feasible] = np.arange(len(feasible))
-        row = chosen[seg]
-        mine = row >= 0
-        rr = row[mine]
-        uu, vv = us[mine] - base_u[rr], vs[mine] - offset[rr]
-        inside = (uu >= 0) & (uu <= hand.hand_depth) & (np.abs(vv) < half_a)
-        v_lo = np.full(len(feasible), np.inf)
-        v_hi = np.full(len(feasible), -np.inf)
-        np.minimum.at(v_lo, rr[inside], vv[inside])
-        np.maximum.at(v_hi, rr[inside], vv[inside])
-        width = v_hi - v_lo + settings.width_margin_m
-        smp = feasible
-        approach = -(c * normal[smp] + s * binormal[smp])
-        closing = -s * normal[smp] + c * binormal[smp]
-        ok_width = np.isfinite(width) & (width <= hand.max_aperture)
-        counts.rejected_aperture += int((~ok_width).sum())
-        ok = ok_width
-        if settings.approach_z_max is not None:
-            bad_approach = ok & (approach[:, 2] > settings.approach_z_max)
-            counts.rejected_approach += int(bad_approach.sum())
-            ok &= ~bad_approach
-        base = centres[smp] + base_u[:, None] * approach + offset[:, None] * closing
-        frames = np.stack([approach, closing, hand_axis[smp]], axis=2)
-        if settings.table_z is not None:
-            low = ok & (
-                _lowest_hand_z(base, frames, hand) < settings.table_z + settings.table_clearance_m
-            )
-            counts.rejected_table += int(low.sum())
-            ok &= ~low
-        out_base.append(base[ok])
-        out_frames.append(frames[ok])
-        out_width.append(width[ok])
-        out_sample.append(sample_index[smp][ok])
-    if not out_base:
+    limits = np.array(
+        [
+            geo.u_min,
+            geo.u_max,
+            geo.d0,
+            geo.d0 + hand.hand_depth,
+            hand.hand_depth,
+            settings.deepen_step_m,
+            geo.num_deepen,
+            half_a,
+        ]
+    )
+    smp, orient, base_u, offset, width, tallies = search_hands(
+        np.ascontiguousarray(cloud.points_world, dtype=np.float64),
+        np.ascontiguousarray(centres, dtype=np.float64),
+        np.ascontiguousarray(np.stack([normal, binormal, hand_axis], axis=1)),
+        half,
+        geo.reach_plane**2,
+        cos,
+        sin,
+        limits,
+        edges,
+        finger_tab,
+        gap_tab,
+        geo.offsets,
+    )
+    counts.samples = n_samples
+    counts.hands_tested = n_samples * settings.num_orientations * settings.num_placements
+    counts.rejected_palm_collision = int(tallies[0])
+    counts.rejected_finger_collision = int(tallies[1])
+    counts.rejected_empty_closing = int(tallies[2])
+    counts.hands_feasible = int(tallies[3])
+    if len(smp) == 0:
         return HandCandidates.empty(), counts
-    # Order by sample then orientation, independent of the loop order above.
-    sample_all = np.concatenate(out_sample)
-    order = np.argsort(sample_all, kind="stable")
+    width = width + settings.width_margin_m
+    c, s = cos[orient][:, None], sin[orient][:, None]
+    approach = -(c * normal[smp] + s * binormal[smp])
+    closing = -s * normal[smp] + c * binormal[smp]
+    ok = np.isfinite(width) & (width <= hand.max_aperture)
+    counts.rejected_aperture = int((~ok).sum())
+    if settings.approach_z_max is not None:
+        bad_approach = ok & (approach[:, 2] > settings.approach_z_max)
+        counts.rejected_approach = int(bad_approach.sum())
+        ok &= ~bad_approach
+    base = centres[smp] + base_u[:, None] * approach + offset[:, None] * closing
+    frames = np.stack([approach, closing, hand_axis[smp]], axis=2)
+    if settings.table_z is not None:
+        low = ok & (
+            _lowest_hand_z(base, frames, hand) < settings.table_z + settings.table_clearance_m
+        )
+        counts.rejected_table = int(low.sum())
+        ok &= ~low
+    # By sample index, then orientation, then position in sample_index (for repeated indices).
+    kept = np.flatnonzero(ok)
+    kept = kept[np.lexsort((smp[kept], orient[kept], sample_index[smp[kept]]))]
     cands = HandCandidates(
-        base_world=np.concatenate(out_base)[order],
-        frames_world=np.concatenate(out_frames)[order],
-        width_m=np.concatenate(out_width)[order],
-        sample_index=sample_all[order],
+        base_world=base[kept],
+        frames_world=frames[kept],
+        width_m=width[kept],
+        sample_index=sample_index[smp[kept]],
     )
     counts.kept = len(cands)
     return cands, counts

@@ -56,14 +56,26 @@ def crop_workspace(points_world: np.ndarray, workspace: np.ndarray | None) -> np
     return p if workspace is None else p[_inside(p, workspace)]
 
 
+def _lexicographic_key(cells: np.ndarray) -> np.ndarray:
+    """One int64 per row of integer cell coordinates (N, 3), ordered like the rows
+    lexicographically: np.unique on it gives np.unique(cells, axis=0)'s cell ids ~3x faster."""
+    lo = cells.min(axis=0)
+    span = cells.max(axis=0) - lo + 1
+    if np.prod(span) >= 2.0**62:
+        raise ValueError(
+            f"points span {span.astype(np.int64)} cells: crop the cloud (workspace) first"
+        )
+    c = (cells - lo).astype(np.int64)
+    ny, nz = int(span[1]), int(span[2])
+    return (c[:, 0] * ny + c[:, 1]) * nz + c[:, 2]
+
+
 def _cell_moments(points: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Group points into cubic cells: (cell index per point (N,), moments per cell (M, 10)).
 
     Moments per cell: count, sum of x, y, z, sum of xx, xy, xz, yy, yz, zz.
     """
-    keys = np.floor(points / cell_m).astype(np.int64)
-    _, cell = np.unique(keys, axis=0, return_inverse=True)
-    cell = cell.reshape(-1)
+    cell = np.unique(_lexicographic_key(np.floor(points / cell_m)), return_inverse=True)[1]
     x, y, z = points.T
     columns = [np.ones(len(points)), x, y, z, x * x, x * y, x * z, y * y, y * z, z * z]
     n_cells = int(cell.max()) + 1

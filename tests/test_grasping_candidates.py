@@ -6,14 +6,27 @@ import numpy as np
 import pytest
 
 from grasping.candidates import (
+    CandidateCounts,
     CandidateSettings,
     HandCandidates,
+    _lateral_bins,
     _lowest_hand_z,
+    _SearchGeometry,
+    candidates_at,
+    draw_samples,
     generate_candidates,
 )
 from grasping.detector import DetectorConfig, detect
 from grasping.grasp import to_gpd_hand
 from grasping.hand import HandGeometry
+from grasping.hand_search import (
+    _BIN_CELLS,
+    _bin_in_window,
+    _bin_windows,
+    _reach_points,
+    normal_moments,
+)
+from grasping.neighbours import box_pairs
 from grasping.preprocess import preprocess
 from grasping.synthetic import partial_box_cloud
 
@@ -174,3 +187,98 @@ def test_table_filter_removes_hands_reaching_below_the_table() -> None:
     for g in tabled.grasps:
         base, frame = to_gpd_hand(g, HAND)
         assert _lowest_hand_z(base[None], frame[None], HAND)[0] >= 0.005 - 1e-9
+
+
+def test_bin_lookup_is_searchsorted_right() -> None:
+    """The kernel's table + window lookup counts the edges <= v exactly, also for values on, next
+    to and far from the edges, and with edges closer together than its cells (windows > 1)."""
+    geo = _SearchGeometry.build(HAND, CandidateSettings())
+    regular, _, _ = _lateral_bins(geo.offsets, HAND.aperture / 2, HAND.outer_diameter / 2)
+    crowded = np.sort(np.concatenate([regular, regular[:5] + 1e-7, [regular[-1] + 1e-12]]))
+    rng = np.random.default_rng(0)
+    for edges in (regular, crowded):
+        first, width, per_m, padded = _bin_windows(edges)
+        values = np.concatenate(
+            [
+                rng.uniform(edges[0] - 0.05, edges[-1] + 0.05, 20000),
+                edges,
+                np.nextafter(edges, -np.inf),
+                np.nextafter(edges, np.inf),
+                [-1e9, 1e9],
+            ]
+        )
+        cells = np.clip((values - edges[0]) * per_m, 0.0, _BIN_CELLS - 1.0).astype(np.int64)
+        got = [
+            _bin_in_window(v, first[c], width, padded) for v, c in zip(values, cells, strict=True)
+        ]
+        np.testing.assert_array_equal(got, np.searchsorted(edges, values, side="right"))
+    assert _bin_windows(crowded)[1] > 1
+
+
+def test_normal_moments_add_in_pair_order_like_bincount(cloud) -> None:
+    rng = np.random.default_rng(1)
+    query = np.sort(rng.integers(0, 7, 500))
+    index = rng.integers(0, len(cloud), 500)
+    n = cloud.normals_world[index]
+    outer = (n[:, :, None] * n[:, None, :]).reshape(-1, 9)
+    want = np.stack([np.bincount(query, outer[:, k], minlength=9) for k in range(9)], axis=1)
+    np.testing.assert_array_equal(normal_moments(query, index, cloud.normals_world, 9), want)
+
+
+def test_reach_points_are_the_box_pairs_in_the_disc(cloud) -> None:
+    """The kernel's hand-reach test gives the float64 coordinates box_pairs gives."""
+    rng = np.random.default_rng(2)
+    centres = cloud.points_world[rng.choice(len(cloud), 6, replace=False)]
+    axes = np.linalg.qr(rng.standard_normal((6, 3, 3)))[0].transpose(0, 2, 1).copy()
+    half, reach = np.array([0.08, 0.08, 0.011]), 0.08
+    q, _, coords = box_pairs(cloud.points_world, centres, axes.transpose(0, 2, 1), -half, half)
+    near = coords[:, 0] ** 2 + coords[:, 1] ** 2 <= reach**2
+    scratch = [np.empty(len(cloud)) for _ in range(4)]
+    w, slab, rn, rb = scratch[0], np.empty(len(cloud), np.int64), scratch[2], scratch[3]
+    points_t = np.ascontiguousarray(cloud.points_world.T)
+    for k in range(6):
+        count = _reach_points(points_t, centres[k], axes[k], half, reach**2, w, slab, rn, rb)
+        mine = near & (q == k)
+        assert count == mine.sum() > 50
+        np.testing.assert_array_equal(rn[:count], coords[mine, 0])
+        np.testing.assert_array_equal(rb[:count], coords[mine, 1])
+
+
+def test_one_sample_repeated_and_unsorted_samples(cloud) -> None:
+    """Hands come by sample index then orientation whatever the order of the samples; a repeated
+    sample repeats its hands (orientation by orientation)."""
+    settings = CandidateSettings()
+    samples = draw_samples(cloud, CandidateSettings(num_samples=40), np.random.default_rng(4))
+    one, one_counts = candidates_at(cloud, samples[3:4], HAND, settings)
+    assert len(one) > 0 and np.all(one.sample_index == samples[3])
+    assert one_counts.hands_tested == settings.num_orientations * settings.num_placements
+    both, _ = candidates_at(cloud, samples[[3, 3]], HAND, settings)
+    for field in dataclasses.fields(one):
+        np.testing.assert_array_equal(
+            getattr(both, field.name), np.repeat(getattr(one, field.name), 2, axis=0)
+        )
+    ordered, counts = candidates_at(cloud, samples, HAND, settings)
+    shuffled, shuffled_counts = candidates_at(cloud, samples[::-1], HAND, settings)
+    assert counts == shuffled_counts
+    for field in dataclasses.fields(ordered):
+        np.testing.assert_array_equal(getattr(shuffled, field.name), getattr(ordered, field.name))
+
+
+def test_no_feasible_hand_gives_empty_candidates_and_counts_that_add_up() -> None:
+    # A 1 mm opening on a noisy (thick) surface: every placement hits the cloud.
+    tiny = dataclasses.replace(HAND, outer_diameter=2 * HAND.finger_width + 0.001)
+    pts = partial_box_cloud(BOX, CAMERA, noise_m=0.002, rng=np.random.default_rng(0))
+    cloud = preprocess(pts, CAMERA)
+    samples = draw_samples(cloud, CandidateSettings(num_samples=30), np.random.default_rng(5))
+    cands, counts = candidates_at(cloud, samples, tiny, CandidateSettings())
+    assert len(cands) == 0 and cands.base_world.shape == (0, 3)
+    assert counts.hands_feasible == counts.kept == 0
+    assert (
+        counts.rejected_palm_collision
+        + counts.rejected_finger_collision
+        + counts.rejected_empty_closing
+        == counts.hands_tested
+        == 30 * 8 * 10
+    )
+    none, none_counts = candidates_at(cloud, np.zeros(0, np.int64), HAND, CandidateSettings())
+    assert len(none) == 0 and none_counts == CandidateCounts()

@@ -137,3 +137,45 @@ def test_sparse_images_list_each_nonzero_once(setup):
     assert listed.max() == 1
     unlisted = listed.reshape(dense.transpose(0, 2, 3, 1).shape).transpose(0, 3, 1, 2) == 0
     assert not dense[unlisted].any()
+
+
+def _hands(bases: np.ndarray) -> HandCandidates:
+    n = len(bases)
+    return HandCandidates(bases, np.tile(np.eye(3), (n, 1, 1)), np.zeros(n), np.zeros(n, np.int64))
+
+
+def test_no_candidates_and_empty_boxes(setup):
+    cloud, _, occ = setup
+    none = sparse_grasp_images(
+        cloud, _hands(np.zeros((0, 3))), occ, 15, rng=np.random.default_rng(0)
+    )
+    assert none.count == 0 and none.dense().shape == (0, 15, 60, 60)
+    assert all(len(p.pixel) == 0 and p.values.dtype == np.float32 for p in none.parts)
+    # Two hands far from the cloud: no surface pixels, only the (unoccluded) probe pixels.
+    far = grasp_images(cloud, _hands(np.full((2, 3), 5.0)), occ, 15, rng=np.random.default_rng(0))
+    assert far.shape == (2, 15, 60, 60) and not far.any()
+    assert not grasp_images(cloud, _hands(np.full((1, 3), 5.0)), None, 3).any()
+
+
+def test_points_on_the_box_faces_are_inside_and_land_in_the_edge_pixels():
+    geo = ImageGeometry()
+    lo, hi = geo.lo, geo.lo + geo.extent
+    corners = np.array([lo, hi, [hi[0], lo[1], 0.0], [0.03, hi[1], lo[2]]])
+    beyond = corners[:2] + [[-1e-9, 0, 0], [0, 1e-9, 0]]  # just outside
+    normals = np.tile([0.0, 0.0, 1.0], (6, 1))
+    cloud = Cloud(np.concatenate([corners, beyond]), normals)
+    img = grasp_images(cloud, _hands(np.zeros((1, 3))), None, 3, geo)[0]
+    # projection 0: rows = approach, cols = binormal; the last cell takes the upper face
+    want = {(0, 0), (59, 59), (59, 0), (30, 59)}
+    assert set(zip(*np.nonzero(img[2]), strict=True)) == want
+    np.testing.assert_array_equal(img[:, 0, 0], [0.5, 0.5, 1.0])
+
+
+def test_a_pixel_averages_its_normals_in_point_order():
+    # Three points in one pixel; their mean normal is summed in point order, then divided.
+    normals = np.array([[0.1, 0.7, 0.0], [1e-17, -0.3, 0.0], [0.2, 0.1, 0.0]])
+    cloud = Cloud(np.tile([0.03, 0.0, 0.0], (3, 1)), normals)
+    img = grasp_images(cloud, _hands(np.zeros((1, 3))), None, 3)[0]
+    row, col = 30, 30
+    want = ((normals[0] + normals[1] + normals[2]) / 3 + 1) / 2
+    np.testing.assert_array_equal(img[:, row, col], want.astype(np.float32))

@@ -1,8 +1,15 @@
 """Cropping, voxelisation and camera-facing PCA normals."""
 
 import numpy as np
+import pytest
 
-from grasping.preprocess import crop_workspace, estimate_normals, preprocess, voxel_downsample
+from grasping.preprocess import (
+    _lexicographic_key,
+    crop_workspace,
+    estimate_normals,
+    preprocess,
+    voxel_downsample,
+)
 
 
 def _plane(n: int = 40, spacing: float = 0.002) -> np.ndarray:
@@ -71,3 +78,18 @@ def test_all_seen_is_plain_gpd_preprocessing():
     np.testing.assert_array_equal(plain.points_world, flagged.points_world)
     np.testing.assert_array_equal(plain.normals_world, flagged.normals_world)
     assert plain.seen is None and flagged.seen.all()
+
+
+def test_cells_are_numbered_like_a_lexicographic_unique_of_the_rows():
+    # The cell order decides the order of the voxel centroids, and so every later stage.
+    rng = np.random.default_rng(3)
+    cells = np.floor(rng.normal(scale=40.0, size=(5000, 3)) - 7.0)
+    _, expected = np.unique(cells.astype(np.int64), axis=0, return_inverse=True)
+    _, got = np.unique(_lexicographic_key(cells), return_inverse=True)
+    np.testing.assert_array_equal(got, expected.reshape(-1))
+
+
+def test_a_cloud_spanning_too_many_cells_says_to_crop_it():
+    points = np.array([[0.0, 0.0, 0.0], [1e7, 1e7, 1e7]])
+    with pytest.raises(ValueError, match="crop the cloud"):
+        voxel_downsample(points, 0.003)
