@@ -34,6 +34,7 @@ from assets.kinova_gen3.robot import (
     arm_qpos_adr,
 )
 from assets.ycb.catalog import ObjectSpec
+from benchmark.files import PNG_COMPRESS_LEVEL
 from benchmark.ground_truth import object_surface_points
 from benchmark.ik import GraspIk, GraspPlan, IkConfig, Infeasible
 from benchmark.oracle import ORACLE_GRASP_POINTS, oracle_grasps
@@ -430,7 +431,7 @@ def save_frame_strip(frames: Sequence[np.ndarray], labels: Sequence[str], path: 
     width = frames[0].shape[1]
     for i, label in enumerate(labels):
         draw.text((i * width + 6, 6), label, fill=(255, 255, 255))
-    strip.save(path)
+    strip.save(path, compress_level=PNG_COMPRESS_LEVEL)
 
 
 def _object_mjcf(obj: Any) -> tuple[Path, str, str]:

@@ -11,6 +11,10 @@ import numpy as np
 import pandas as pd
 from PIL import Image
 
+# zlib level of the artefact PNGs: level 1 encodes a 848x480 depth image in 16 ms instead of 79 ms
+# (the default 6) for 14% more bytes; the pixels are the same (lossless either way).
+PNG_COMPRESS_LEVEL = 1
+
 
 def write_ply(path: Path, points: np.ndarray) -> None:
     """Binary little-endian PLY with float32 x, y, z (meters). Same points -> same bytes."""
@@ -37,11 +41,11 @@ def read_ply(path: Path) -> np.ndarray:
 def write_depth_png(path: Path, depth_m: np.ndarray) -> None:
     """16-bit PNG in millimetres, 0 = no return: the RealSense convention, readable by any tool."""
     depth_mm = np.clip(np.round(depth_m * 1000.0), 0, np.iinfo(np.uint16).max).astype(np.uint16)
-    Image.fromarray(depth_mm).save(path)
+    Image.fromarray(depth_mm).save(path, compress_level=PNG_COMPRESS_LEVEL)
 
 
 def write_rgb_png(path: Path, rgb: np.ndarray) -> None:
-    Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(path)
+    Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(path, compress_level=PNG_COMPRESS_LEVEL)
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:
