@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from matplotlib.figure import Figure
 from torch import nn
 from torch.utils.data import DataLoader, Dataset, RandomSampler
 
@@ -222,6 +221,8 @@ def _append_log(path: Path, row: dict[str, float]) -> None:
 
 def plot_loss_curve(rows: list[dict[str, float]], path: Path) -> None:
     """Loss per epoch (total, coarse, dense) on a log axis (Agg canvas, no pyplot state)."""
+    from matplotlib.figure import Figure  # here: every trial worker imports this module
+
     fig = Figure(figsize=(6, 4))
     ax = fig.subplots()
     epochs = [r["epoch"] for r in rows]
