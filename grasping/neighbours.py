@@ -102,15 +102,16 @@ def _exact(points, origin, frame, lo, hi, screened, n_screened, index_out, coord
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _pair_buffers(n):
+    """Empty (query or point index (n,), point index (n,), coordinates (n, 3)) buffers."""
+    return np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, 3))
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _append(query_out, index_out, coords_out, n, q, index, coords, m):
     """Append m pairs of query q (doubling the buffers when full); returns buffers and count."""
     if n + m > len(query_out):
-        cap = max(2 * len(query_out), n + m)
-        query_new, index_new, coords_new = (
-            np.empty(cap, np.int64),
-            np.empty(cap, np.int64),
-            np.empty((cap, 3)),
-        )
+        query_new, index_new, coords_new = _pair_buffers(max(2 * len(query_out), n + m))
         query_new[:n], index_new[:n], coords_new[:n] = query_out[:n], index_out[:n], coords_out[:n]
         query_out, index_out, coords_out = query_new, index_new, coords_new
     query_out[n : n + m] = q
@@ -126,16 +127,8 @@ def _dense_pairs(points, points32, origins, frames, lo, hi, slack):
     n_points = len(points)
     lo32, hi32 = (lo - slack).astype(np.float32), (hi + slack).astype(np.float32)
     x, y, z = points32[0], points32[1], points32[2]
-    screened, index, coords = (
-        np.empty(n_points, np.int64),
-        np.empty(n_points, np.int64),
-        np.empty((n_points, 3)),
-    )
-    query_out, index_out, coords_out = (
-        np.empty(n_points, np.int64),
-        np.empty(n_points, np.int64),
-        np.empty((n_points, 3)),
-    )
+    screened, index, coords = _pair_buffers(n_points)
+    query_out, index_out, coords_out = _pair_buffers(n_points)
     n = 0
     for q in range(len(origins)):
         f, o = frames[q], origins[q]
@@ -193,12 +186,8 @@ def _grouped_pairs(points, points32, origins, frames, group, n_groups, lo, hi, s
             members[ns] = i
             ns += (c >= low) & (c <= high)  # no branch
         start[g + 1] = ns
-    index, coords = np.empty(n_points, np.int64), np.empty((n_points, 3))
-    query_out, index_out, coords_out = (
-        np.empty(n_points, np.int64),
-        np.empty(n_points, np.int64),
-        np.empty((n_points, 3)),
-    )
+    _, index, coords = _pair_buffers(n_points)
+    query_out, index_out, coords_out = _pair_buffers(n_points)
     n = 0
     for q in range(len(origins)):
         g = group[q]
