@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 
 from grasping.neighbours import box_pairs
+from grasping.preprocess import preprocess
+from grasping.synthetic import DEFAULT_CAMERA_POS, partial_box_cloud
 
 LO, HI = np.array([0.0, -0.05, -0.01]), np.array([0.06, 0.05, 0.01])
 
@@ -13,6 +15,17 @@ def _brute_force(points, origins, frames, lo, hi):
     coords = np.einsum("qnj,qjk->qnk", points[None] - origins[:, None], frames)
     q, i = np.nonzero(np.all((coords >= lo) & (coords <= hi), axis=2))
     return q, i, coords[q, i]
+
+
+def _assert_same_pairs(got, want):
+    """The same (query, point) pairs in the same order; coordinates up to the einsum's rounding."""
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    np.testing.assert_allclose(got[2], want[2], atol=1e-12)
+
+
+def _random_frames(rng, n):
+    return np.linalg.qr(rng.standard_normal((n, 3, 3)))[0]
 
 
 def test_empty_inputs_and_empty_boxes():
@@ -54,15 +67,34 @@ def test_far_clouds_and_the_order(shared):
     rng = np.random.default_rng(2)
     points = rng.normal(0, 0.05, (3000, 3)) + [40.0, -25.0, 3.0]  # float32 steps ~4e-6 m here
     origins = points[rng.choice(3000, 30)]
-    frames = np.linalg.qr(rng.standard_normal((30, 3, 3)))[0]
+    frames = _random_frames(rng, 30)
     if shared:
         frames[:, :, 2] = frames[::3, :, 2].repeat(3, axis=0)
     got = box_pairs(points, origins, frames, LO, HI)
     want = _brute_force(points, origins, frames, LO, HI)
     assert len(want[0]) > 500
-    np.testing.assert_array_equal(got[0], want[0])
-    np.testing.assert_array_equal(got[1], want[1])
-    np.testing.assert_allclose(got[2], want[2], atol=1e-12)
+    _assert_same_pairs(got, want)
     assert np.all(np.diff(got[0]) >= 0)
     same_query = np.diff(got[0]) == 0
     assert np.all(np.diff(got[1])[same_query] > 0)  # by point index within a query
+
+
+@pytest.mark.parametrize("shared_thin_axis", [False, True])
+def test_box_pairs_equals_a_brute_force_test_on_a_detector_cloud(shared_thin_axis):
+    rng = np.random.default_rng(0)
+    points = preprocess(
+        partial_box_cloud(camera_pos_world=DEFAULT_CAMERA_POS), DEFAULT_CAMERA_POS
+    ).points_world
+    origins = points[rng.choice(len(points), 40)] + rng.normal(0, 0.01, (40, 3))
+    frames = _random_frames(rng, 40)
+    if shared_thin_axis:  # like GPD's hands: 8 rotations about each sample's axis
+        axes = _random_frames(rng, 5)
+        for q in range(40):
+            axis = axes[q % 5][:, 2]
+            a = np.cross(axis, rng.standard_normal(3))
+            a /= np.linalg.norm(a)
+            frames[q] = np.stack([a, np.cross(axis, a), axis], axis=1)
+    got = box_pairs(points, origins, frames, LO, HI)
+    want = _brute_force(points, origins, frames, LO, HI)
+    assert len(want[0]) > 1000
+    _assert_same_pairs(got, want)

@@ -1,5 +1,5 @@
-"""What makes the detector parallel and fast must not change its output: grouped box screening,
-searching the samples in chunks, and the worker processes."""
+"""What makes the detector parallel must not change its output: searching the samples in chunks
+and the worker processes (box_pairs' grouped screening: test_grasping_neighbours.py)."""
 
 import dataclasses
 import os
@@ -12,50 +12,17 @@ from grasping.candidates import CandidateSettings, candidates_at, draw_samples
 from grasping.classifier import LeNet
 from grasping.detector import DetectorConfig, concat, detect, subset
 from grasping.hand import HandGeometry
-from grasping.neighbours import box_pairs
 from grasping.preprocess import preprocess
 from grasping.synthetic import DEFAULT_CAMERA_POS, partial_box_cloud
 from grasping.workers import run_tasks
 
 CAMERA = DEFAULT_CAMERA_POS
 HAND = HandGeometry.robotiq_2f85()
-LO, HI = np.array([0.0, -0.05, -0.01]), np.array([0.06, 0.05, 0.01])
 
 
 @pytest.fixture(scope="module")
 def cloud():
     return preprocess(partial_box_cloud(camera_pos_world=CAMERA), CAMERA)
-
-
-def _brute_force(points, origins, frames, lo, hi):
-    coords = np.einsum("qnj,qjk->qnk", points[None] - origins[:, None], frames)
-    q, i = np.nonzero(np.all((coords >= lo) & (coords <= hi), axis=2))
-    return q, i, coords[q, i]
-
-
-def _random_frames(rng, n):
-    return np.linalg.qr(rng.standard_normal((n, 3, 3)))[0]
-
-
-@pytest.mark.parametrize("shared_thin_axis", [False, True])
-def test_box_pairs_equals_a_brute_force_test(cloud, shared_thin_axis):
-    rng = np.random.default_rng(0)
-    points = cloud.points_world
-    origins = points[rng.choice(len(points), 40)] + rng.normal(0, 0.01, (40, 3))
-    frames = _random_frames(rng, 40)
-    if shared_thin_axis:  # like GPD's hands: 8 rotations about each sample's axis
-        axes = _random_frames(rng, 5)
-        for q in range(40):
-            axis = axes[q % 5][:, 2]
-            a = np.cross(axis, rng.standard_normal(3))
-            a /= np.linalg.norm(a)
-            frames[q] = np.stack([a, np.cross(axis, a), axis], axis=1)
-    got = box_pairs(points, origins, frames, LO, HI)
-    want = _brute_force(points, origins, frames, LO, HI)
-    assert len(want[0]) > 1000
-    np.testing.assert_array_equal(got[0], want[0])
-    np.testing.assert_array_equal(got[1], want[1])
-    np.testing.assert_allclose(got[2], want[2], atol=1e-12)
 
 
 def test_searching_samples_in_chunks_gives_the_same_hands(cloud):
