@@ -15,6 +15,7 @@ from pathlib import Path
 
 from assets.errors import UserError
 from assets.ycb.cli import add_subcommands as add_asset_subcommands
+from benchmark.classifier_cli import add_subcommands as add_classifier_subcommands
 from benchmark.completion_cli import add_subcommands as add_completion_subcommands
 from benchmark.method_names import BUILTIN_METHODS, DEFAULT_METHODS, ORACLE_PATTERN
 
@@ -467,6 +468,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     completion = sub.add_parser("completion", help="completion network: data, training, Table I")
     add_completion_subcommands(completion.add_subparsers(dest="completion_command", required=True))
+    classifier = sub.add_parser("classifier", help="grasp classifier (LeNet): data, training, eval")
+    add_classifier_subcommands(classifier.add_subparsers(dest="classifier_command", required=True))
     return parser
 
 

@@ -1,15 +1,19 @@
-"""Training data for the GPD-like classifier, generated in simulation (GPD's recipe).
+"""Training data for the GPD-like classifier, generated in simulation (GPD's recipe, widened).
 
-Per view: settle a non-benchmark YCB object at a seeded pose, take the benchmark's own wrist depth
-image and segmentation (World.snapshot), generate GPD hand candidates on the segmented PARTIAL
-cloud, label them with GPD's antipodal rule against the COMPLETE object (object_surface_points of
-the settled scene: the collision geoms the physics uses, outward normals), and make their grasp
-images from the partial cloud exactly as the detector does (grasping.detector.candidate_images).
+Per view: settle a non-benchmark YCB object at a seeded pose (data seeds >= 1000), take the
+benchmark's own wrist depth image and segmentation (World.snapshot), and for each cloud the
+classifier will score in the benchmark (`GraspDataConfig.clouds`: the partial view, the completion
+network's merged cloud, the true visual surface with and without noise, made by those methods' own
+completers, benchmark.trial.complete_and_detect's first stage) generate the benchmark detector's
+hand candidates, label them with GPD's antipodal rule against the TRUE VISUAL SURFACE (the mesh
+the camera sees and, since the hulls were refined onto it, the fingers touch; outward normals),
+and make their grasp images from that cloud exactly as the detector does
+(grasping.detector.candidate_images).
 
 Shards: one compressed .npz per (split, object, seed) under default_data_dir() (outside git), with
 15-channel images quantised to uint8 (value * 255; the 3-channel variant is channels 0-2), labels,
-hand poses and per-view counts; plus <split>/manifest.json with counts, positives / negatives per
-object and the seeds.
+the cloud each image came from, hand poses and per-view counts; plus <split>/manifest.json with
+counts, positives / negatives per object and cloud, and the seeds.
 """
 
 from __future__ import annotations
@@ -25,7 +29,9 @@ import numpy as np
 from assets import paths
 from assets.ycb.catalog import required_ids
 from benchmark.ground_truth import object_surface_points
-from benchmark.seeding import Stage, trial_rng
+from benchmark.methods import detector_config, resolve_method
+from benchmark.seeding import Stage, check_data_seed, trial_rng
+from benchmark.trial import completion_context, ground_truth_sampler, snapshot_cloud
 from benchmark.world import World, WorldConfig, resolve_and_build
 from grasping.antipodal import AntipodalSettings, antipodal_labels
 from grasping.candidates import HandCandidates
@@ -66,8 +72,23 @@ HELDOUT_OBJECTS: tuple[str, ...] = (
     "033_spatula",
     "053_mini_soccer_ball",
 )
-# Seeds per split: the views of the held-out-views split are other poses of the training objects.
-SPLIT_SEEDS: dict[str, int] = {"train": 100, "heldout_views": 101, "heldout_objects": 102}
+# Seeds per split (data seeds: >= 1000, never a benchmark scene); the held-out-views split is other
+# poses of the training objects.
+SPLIT_SEEDS: dict[str, int] = {"train": 1100, "heldout_views": 1101, "heldout_objects": 1102}
+# The clouds the benchmark's detector scores: the partial view, the network's completion, the
+# true surface and the noise curve's oracles (benchmark method names; their completers make them).
+CLOUDS: tuple[str, ...] = (
+    "gpd",
+    "gpd+completion",
+    "gpd+oracle",
+    "gpd+oracle@2mm",
+    "gpd+oracle@4mm",
+)
+
+
+def _candidate_config() -> DetectorConfig:
+    """The benchmark detector's candidates (its arm rules and table), scored by geometry."""
+    return replace(detector_config(), scorer="antipodal")
 
 
 def default_data_dir() -> Path:
@@ -79,13 +100,16 @@ def default_data_dir() -> Path:
 class GraspDataConfig:
     """What a view produces.
 
-    detector: candidate and image parameters (the detector's, so images match inference).
-    max_per_view: candidates kept per view: up to half positives, negatives fill the rest (GPD keeps
-        100-500 per view; the training script balances the classes exactly).
-    complete_points: samples on the complete object surface used for the labels.
+    detector: candidate and image parameters (the benchmark detector's, so images match
+        inference).
+    clouds: benchmark methods whose clouds are imaged per view (CLOUDS).
+    max_per_view: candidates kept per view and cloud: up to half positives, negatives fill the
+        rest (GPD keeps 100-500 per view; the training script balances the classes exactly).
+    complete_points: samples on the true visual surface used for the labels.
     """
 
-    detector: DetectorConfig = field(default_factory=lambda: DetectorConfig(scorer="antipodal"))
+    detector: DetectorConfig = field(default_factory=_candidate_config)
+    clouds: tuple[str, ...] = CLOUDS
     antipodal: AntipodalSettings = field(default_factory=AntipodalSettings)
     max_per_view: int = 200
     complete_points: int = 20_000
@@ -159,39 +183,49 @@ def label_view(
 
 def _object_views(
     world: World, object_id: str, poses: range, seed: int, config: GraspDataConfig
-) -> tuple[list[tuple[int, LabelledView]], list[dict[str, Any]]]:
-    """(pose index, view) for the views with an object cloud, and a record for every pose."""
+) -> tuple[list[tuple[int, int, LabelledView]], list[dict[str, Any]]]:
+    """(pose index, cloud index, view) for the views with an object cloud, and a record for every
+    pose."""
+    methods = [resolve_method(name) for name in config.clouds]
     views, records = [], []
     for pose_index in poses:
         t0 = time.perf_counter()
         snap = world.snapshot(pose_index, seed)
         record: dict[str, Any] = {"pose_index": pose_index, "message": snap.message}
-        cloud = snap.perception.object_cloud
-        if snap.message or len(cloud.points_world) < config.detector.min_points:
+        partial, camera = snapshot_cloud(snap)
+        if snap.message or len(partial) < config.detector.min_points:
             record["kept"] = 0
             records.append(record)
             continue
+        truth = ground_truth_sampler(world, snap, seed)
         rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
-        points, normals = object_surface_points(world.scene, config.complete_points, rng, "hulls")
-        view = label_view(cloud.points_world, cloud.camera_pos_world, points, normals, config, rng)
-        views.append((pose_index, view))
-        record.update(
-            kept=len(view.labels),
-            kept_positive=int(view.labels.sum()),
-            candidates=view.num_candidates,
-            candidates_positive=view.num_positive,
-            cloud_points=view.num_cloud_points,
-            seconds=round(time.perf_counter() - t0, 2),
-        )
+        points, normals = object_surface_points(world.scene, config.complete_points, rng, "visual")
+        record["clouds"] = {}
+        for k, method in enumerate(methods):
+            cloud = partial
+            if method.completer_factory is not None:
+                context = completion_context(world, snap, seed, camera, truth)
+                cloud = method.completer_factory(context)(partial).merged_world
+            view = label_view(cloud, camera, points, normals, config, rng)
+            views.append((pose_index, k, view))
+            record["clouds"][method.name] = {
+                "kept": len(view.labels),
+                "kept_positive": int(view.labels.sum()),
+                "candidates": view.num_candidates,
+                "candidates_positive": view.num_positive,
+                "cloud_points": view.num_cloud_points,
+            }
+        record["seconds"] = round(time.perf_counter() - t0, 2)
         records.append(record)
     return views, records
 
 
-def _write_shard(path: Path, views: list[tuple[int, LabelledView]]) -> None:
+def _write_shard(path: Path, views: list[tuple[int, int, LabelledView]]) -> None:
     names = ("images", "labels", "base_world", "frames_world", "width_m")
-    arrays = {n: np.concatenate([getattr(v, n) for _, v in views]) for n in names}
-    pose = np.concatenate([np.full(len(v.labels), k) for k, v in views])
-    np.savez_compressed(path, pose_index=pose, **arrays)
+    arrays = {n: np.concatenate([getattr(v, n) for _, _, v in views]) for n in names}
+    pose = np.concatenate([np.full(len(v.labels), p) for p, _, v in views])
+    cloud = np.concatenate([np.full(len(v.labels), c) for _, c, v in views])
+    np.savez_compressed(path, pose_index=pose, cloud_index=cloud, **arrays)
 
 
 def generate(
@@ -209,6 +243,7 @@ def generate(
     Refuses benchmark objects (BENCHMARK_SOURCE_IDS and the benchmark names themselves).
     """
     config = config or GraspDataConfig()
+    check_data_seed(seed)
     if views_per_object < 1:
         raise ValueError(f"views_per_object must be at least 1, got {views_per_object}")
     split_dir = Path(out_dir) / split
@@ -217,6 +252,7 @@ def generate(
         "split": split,
         "seed": seed,
         "views_per_object": views_per_object,
+        "clouds": list(config.clouds),
         "config": config.to_dict(),
         "objects": {},
     }
@@ -233,15 +269,18 @@ def generate(
         shard = split_dir / f"{spec.id}_s{seed}.npz"
         if views:
             _write_shard(shard, views)
-        labels = np.concatenate([v.labels for _, v in views]) if views else np.zeros(0, bool)
+        labels = np.concatenate([v.labels for _, _, v in views]) if views else np.zeros(0, bool)
+        per_cloud = [r["clouds"] for r in records if "clouds" in r]
         manifest["objects"][spec.id] = {
             "shard": shard.name if views else None,
-            "views_ok": len(views),
+            "views_ok": len(per_cloud),
             "kept": int(len(labels)),
             "positives": int(labels.sum()),
             "negatives": int((~labels).sum()),
-            "candidates": sum(r.get("candidates", 0) for r in records),
-            "candidates_positive": sum(r.get("candidates_positive", 0) for r in records),
+            "candidates": sum(c["candidates"] for r in per_cloud for c in r.values()),
+            "candidates_positive": sum(
+                c["candidates_positive"] for r in per_cloud for c in r.values()
+            ),
             "seconds": round(time.perf_counter() - t0, 1),
             "views": records,
         }
@@ -260,13 +299,15 @@ def generate(
 @dataclass(frozen=True)
 class GraspDataset:
     """A split loaded into memory: images (N, 15, 60, 60) uint8, labels (N,) bool, and which
-    object (index into object_ids) and pose each image came from."""
+    object (index into object_ids), pose and cloud (index into clouds) each image came from."""
 
     images: np.ndarray
     labels: np.ndarray
     object_index: np.ndarray
     pose_index: np.ndarray
+    cloud_index: np.ndarray
     object_ids: tuple[str, ...]
+    clouds: tuple[str, ...]
 
 
 def load_split(data_dir: Path, split: str) -> GraspDataset:
@@ -275,11 +316,10 @@ def load_split(data_dir: Path, split: str) -> GraspDataset:
     manifest_path = split_dir / "manifest.json"
     if not manifest_path.is_file():
         raise FileNotFoundError(
-            f"{manifest_path} not found: generate the split first "
-            "(scripts/tools/generate_grasp_data.py)"
+            f"{manifest_path} not found: generate the split first (bench classifier generate)"
         )
     manifest = json.loads(manifest_path.read_text())
-    ids, images, labels, obj, pose = [], [], [], [], []
+    ids, images, labels, obj, pose, cloud = [], [], [], [], [], []
     for object_id, entry in manifest["objects"].items():
         if entry["shard"] is None:
             continue
@@ -287,6 +327,7 @@ def load_split(data_dir: Path, split: str) -> GraspDataset:
             images.append(shard["images"])
             labels.append(shard["labels"])
             pose.append(shard["pose_index"])
+            cloud.append(shard["cloud_index"])
         obj.append(np.full(len(labels[-1]), len(ids)))
         ids.append(object_id)
     if not images:
@@ -296,5 +337,7 @@ def load_split(data_dir: Path, split: str) -> GraspDataset:
         np.concatenate(labels),
         np.concatenate(obj),
         np.concatenate(pose),
+        np.concatenate(cloud),
         tuple(ids),
+        tuple(manifest["clouds"]),
     )

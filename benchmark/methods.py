@@ -46,6 +46,7 @@ import functools
 import hashlib
 import importlib
 import importlib.metadata
+import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -61,6 +62,7 @@ from benchmark.scene import SceneConfig
 from completion.completer import CHECKPOINTS_DIR, Completer, CompletionResult, sample_input
 from completion.visibility import CarvedCompleter, CarveSettings, DepthView
 from grasping.detector import Detector, DetectorConfig, GPDDetector
+from grasping.hand import ArmBody
 
 # The folder holding the project's packages (the checkout, or site-packages for a wheel): paths
 # in run.json are relative to it.
@@ -152,12 +154,29 @@ def classifier_weights() -> Path | None:
     return DEFAULT_WEIGHTS if DEFAULT_WEIGHTS.is_file() else None
 
 
+# GPD set up for this arm on this table, with GPD's own means (README "The detector"; chosen on
+# objects outside the benchmark by scripts/experiments/detector_tuning.py, results in
+# results/detector_tuning/tuning.md, then frozen): approaches within 70 deg of forward-and-down
+# from the robot base (the far side and from below are out of the Gen3's reach), the 2F-85 body and
+# the wrist above the table, and five grasps 2 cm or 30 deg apart.
+ARM_APPROACH_DIRECTION = (1.0, 0.0, -1.0)
+ARM_APPROACH_THRESH_RAD = math.radians(70.0)
+MIN_SEPARATION_M = 0.02
+MIN_SEPARATION_RAD = math.radians(30.0)
+
+
 def detector_config() -> DetectorConfig:
-    """DetectorConfig's defaults, with scorer "cnn" only when the shipped weights exist, and the
-    table plane of the world (its top is z = table_top_z, as a calibrated robot knows it)."""
+    """The detector of every built-in method: GPD's defaults with scorer "cnn" (when the shipped
+    weights exist), the table plane of the world (its top is z = table_top_z, as a calibrated
+    robot knows it), and the arm rules above."""
     return DetectorConfig(
         scorer="cnn" if classifier_weights() is not None else "antipodal",
         table_z=SceneConfig().table_top_z,
+        approach_direction=ARM_APPROACH_DIRECTION,
+        approach_thresh_rad=ARM_APPROACH_THRESH_RAD,
+        arm_body=ArmBody.kinova_gen3_2f85(),
+        min_separation_m=MIN_SEPARATION_M,
+        min_separation_rad=MIN_SEPARATION_RAD,
     )
 
 

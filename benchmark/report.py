@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 from scipy.stats import norm
 
@@ -162,6 +163,23 @@ def accuracy_table(
     return table
 
 
+def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Area under the ROC curve of scores for binary labels (ties count half; nan for one class):
+    the probability that a random positive outscores a random negative."""
+    labels = np.asarray(labels, bool)
+    n_pos, n_neg = int(labels.sum()), int((~labels).sum())
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    order = np.argsort(scores, kind="stable")
+    ranks = np.empty(len(scores))
+    sorted_scores = np.asarray(scores)[order]
+    # average ranks of ties
+    _, first, counts = np.unique(sorted_scores, return_index=True, return_counts=True)
+    mean_rank = first + (counts + 1) / 2.0
+    ranks[order] = np.repeat(mean_rank, counts)
+    return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2.0) / (n_pos * n_neg))
+
+
 def score_auc(trials: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
     """Does the detector's score of the executed grasp predict the trial's success? Per method,
     over the trials that executed a grasp (not infeasible, no error): the ROC AUC of
@@ -174,12 +192,10 @@ def score_auc(trials: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
         score = pd.to_numeric(mine["grasp_score"], errors="coerce")
         ok = mine["success"].astype(int).to_numpy()[score.notna().to_numpy()]
         score = score.dropna().to_numpy()
-        n_pos, n_neg = int(ok.sum()), int((1 - ok).sum())
-        auc = float("nan")
-        if n_pos and n_neg:
-            ranks = pd.Series(score).rank().to_numpy()
-            auc = (ranks[ok == 1].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg)
-        rows.append({"method": method, "executed": len(score), "succeeded": n_pos, "auc": auc})
+        auc = roc_auc(score, ok == 1)
+        rows.append(
+            {"method": method, "executed": len(score), "succeeded": int(ok.sum()), "auc": auc}
+        )
     return pd.DataFrame(rows)
 
 

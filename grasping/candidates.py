@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from grasping.hand import HandGeometry
+from grasping.hand import ArmBody, HandGeometry
 from grasping.hand_search import normal_moments, search_hands
 from grasping.neighbours import ball_pairs, box_pairs
 from grasping.preprocess import Cloud
@@ -35,11 +35,18 @@ class CandidateSettings:
     min_points: int = 20
     # Reject hands whose approach has a world z component above this (None: no filter).
     approach_z_max: float | None = None
+    # GPD's filter_approach_direction: reject hands whose approach is more than approach_thresh_rad
+    # from this world direction (None: no filter; it is normalised).
+    approach_direction: tuple[float, float, float] | None = None
+    approach_thresh_rad: float = 2.3
     # Reject hands whose open fingers or palm would reach below the table plane z = table_z plus
     # a clearance (None: no table known). A segmented cloud has no table points, so without this
     # the collision test alone happily proposes side grasps through the table on flat objects.
     table_z: float | None = None
     table_clearance_m: float = 0.005
+    # The robot behind the palm (gripper body, wrist) must clear the table too: GPD's
+    # workspace_grasps keeps a point 5 cm behind the hand in the box for this; None: fingers only.
+    arm_body: ArmBody | None = None
 
 
 @dataclass(frozen=True)
@@ -222,16 +229,16 @@ def candidates_at(
     closing = -s * normal[smp] + c * binormal[smp]
     ok = np.isfinite(width) & (width <= hand.max_aperture)
     counts.rejected_aperture = int((~ok).sum())
-    if settings.approach_z_max is not None:
-        bad_approach = ok & (approach[:, 2] > settings.approach_z_max)
-        counts.rejected_approach = int(bad_approach.sum())
-        ok &= ~bad_approach
+    bad_approach = _bad_approach(approach, settings)
+    counts.rejected_approach = int((ok & bad_approach).sum())
+    ok &= ~bad_approach
     base = centres[smp] + base_u[:, None] * approach + offset[:, None] * closing
     frames = np.stack([approach, closing, hand_axis[smp]], axis=2)
     if settings.table_z is not None:
-        low = ok & (
-            _lowest_hand_z(base, frames, hand) < settings.table_z + settings.table_clearance_m
-        )
+        lowest = _lowest_hand_z(base, frames, hand)
+        if settings.arm_body is not None:
+            lowest = np.minimum(lowest, _lowest_body_z(base, frames, settings.arm_body))
+        low = ok & (lowest < settings.table_z + settings.table_clearance_m)
         counts.rejected_table = int(low.sum())
         ok &= ~low
     # By sample index, then orientation, then position in sample_index (for repeated indices).
@@ -247,13 +254,42 @@ def candidates_at(
     return cands, counts
 
 
+def _bad_approach(approach: np.ndarray, settings: CandidateSettings) -> np.ndarray:
+    """The hands that fail the approach filters (approach_z_max, approach_direction)."""
+    bad = np.zeros(len(approach), dtype=bool)
+    if settings.approach_z_max is not None:
+        bad |= approach[:, 2] > settings.approach_z_max
+    if settings.approach_direction is not None:
+        direction = np.asarray(settings.approach_direction, dtype=float)
+        direction = direction / np.linalg.norm(direction)
+        bad |= approach @ direction < np.cos(settings.approach_thresh_rad)
+    return bad
+
+
+def _lowest_box_z(base: np.ndarray, frames: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """World z (m) of the lowest corner of a box [lo, hi] in each hand frame (u, v, w)."""
+    z_per_axis = frames[:, 2, :]  # world z of [approach, binormal, axis]
+    return base[:, 2] + np.minimum(lo * z_per_axis, hi * z_per_axis).sum(axis=1)
+
+
 def _lowest_hand_z(base: np.ndarray, frames: np.ndarray, hand: HandGeometry) -> np.ndarray:
     """World z (m) of the lowest point of each open hand: the box from `palm_depth` behind the
     hand base to the fingertips, `outer_diameter` across and `hand_height` thick."""
     lo = np.array([-hand.palm_depth, -hand.outer_diameter / 2, -hand.hand_height / 2])
     hi = np.array([hand.hand_depth, hand.outer_diameter / 2, hand.hand_height / 2])
-    z_per_axis = frames[:, 2, :]  # world z of [approach, binormal, axis]
-    return base[:, 2] + np.minimum(lo * z_per_axis, hi * z_per_axis).sum(axis=1)
+    return _lowest_box_z(base, frames, lo, hi)
+
+
+def _lowest_body_z(base: np.ndarray, frames: np.ndarray, body: ArmBody) -> np.ndarray:
+    """World z (m) of the lowest point of the robot behind each hand: its boxes, and the wrist
+    cylinder about the approach axis."""
+    lowest = np.full(len(base), np.inf)
+    for lo, hi in body.boxes:
+        lowest = np.minimum(lowest, _lowest_box_z(base, frames, np.array(lo), np.array(hi)))
+    u_from, u_to, radius = body.wrist_cylinder
+    approach_z = frames[:, 2, 0]
+    ends = base[:, 2] + np.minimum(u_from * approach_z, u_to * approach_z)
+    return np.minimum(lowest, ends - radius * np.sqrt(np.clip(1.0 - approach_z**2, 0.0, 1.0)))
 
 
 def points_in_hand_box(

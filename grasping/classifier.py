@@ -5,8 +5,10 @@ out)."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -20,23 +22,33 @@ from grasping.images import SparseGraspImages
 
 
 class LeNet(nn.Module):
-    """conv 20@5x5, max-pool 2, conv 50@5x5, max-pool 2, FC 500 + ReLU, FC 2 (GPD's network).
+    """conv c1@5x5, max-pool 2, conv c2@5x5, max-pool 2, FC hidden + ReLU, FC 2: GPD's network
+    with widths (20, 50, 500) by default; `LeNet.SMALL` is the benchmark's narrower one.
 
     Output logits (B, 2): index 1 = graspable (positive), index 0 = not graspable.
     """
 
-    def __init__(self, in_channels: int = 15, image_size: int = 60):
+    GPD: tuple[int, int, int] = (20, 50, 500)
+    SMALL: tuple[int, int, int] = (8, 16, 64)
+
+    def __init__(
+        self, in_channels: int = 15, image_size: int = 60, widths: tuple[int, int, int] = GPD
+    ):
         super().__init__()
-        flat = 50 * (((image_size - 4) // 2 - 4) // 2) ** 2
+        c1, c2, hidden = widths
+        flat = c2 * (((image_size - 4) // 2 - 4) // 2) ** 2
         self.in_channels = in_channels
         self.image_size = image_size
+        self.widths = (int(c1), int(c2), int(hidden))
         self.features = nn.Sequential(
-            nn.Conv2d(in_channels, 20, 5),
+            nn.Conv2d(in_channels, c1, 5),
             nn.MaxPool2d(2),
-            nn.Conv2d(20, 50, 5),
+            nn.Conv2d(c1, c2, 5),
             nn.MaxPool2d(2),
         )
-        self.head = nn.Sequential(nn.Flatten(), nn.Linear(flat, 500), nn.ReLU(), nn.Linear(500, 2))
+        self.head = nn.Sequential(
+            nn.Flatten(), nn.Linear(flat, hidden), nn.ReLU(), nn.Linear(hidden, 2)
+        )
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         return self.head(self.features(images))
@@ -225,21 +237,31 @@ def score_images(
 
 @dataclass(frozen=True)
 class TrainSettings:
-    """GPD's training recipe: Adam, lr 1e-3, weight decay 5e-4, cross-entropy, 10 epochs."""
+    """GPD's training recipe: Adam, lr 1e-3, weight decay 5e-4, cross-entropy, 10 epochs; widths
+    of the LeNet (LeNet.GPD or LeNet.SMALL)."""
 
     epochs: int = 10
     lr: float = 1e-3
     weight_decay: float = 5e-4
     batch_size: int = 64
     seed: int = 0
+    widths: tuple[int, int, int] = LeNet.GPD
 
 
 def train_lenet(
-    images: np.ndarray, labels: np.ndarray, settings: TrainSettings = TrainSettings()
+    images: np.ndarray,
+    labels: np.ndarray,
+    settings: TrainSettings = TrainSettings(),
+    checkpoint: Path | None = None,
+    log: Callable[[int, float], None] | None = None,
 ) -> tuple[LeNet, list[float]]:
-    """Train a LeNet on images (N, C, H, W) float32 and labels (N,) in {0, 1}.
+    """Train a LeNet on images (N, C, H, W) (float32, or uint8 scaled by 1/255 per batch, which
+    keeps a large set in a quarter of the memory) and labels (N,) in {0, 1}.
 
-    Returns the network and the mean training loss of each epoch. Deterministic for a seed on CPU.
+    checkpoint: a file written after every epoch (weights, optimiser, sampler state, losses); a
+    run that finds it continues after its last epoch, with the same result as an unbroken run.
+    log(epoch, loss) is called after each epoch. Returns the network and the mean training loss of
+    each epoch. Deterministic for a seed on CPU.
     """
     if len(images) != len(labels) or images.ndim != 4:
         raise ValueError(
@@ -248,37 +270,71 @@ def train_lenet(
     if images.shape[2] != images.shape[3]:
         raise ValueError(f"grasp images must be square, got {images.shape[2:]}")
     torch.manual_seed(settings.seed)
-    net = LeNet(in_channels=images.shape[1], image_size=images.shape[2])
+    net = LeNet(images.shape[1], images.shape[2], settings.widths)
     # channels_last: faster oneDNN convolutions on CPU (~30% per step), same maths.
     net = net.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     loss_fn = nn.CrossEntropyLoss()
-    x = torch.from_numpy(np.ascontiguousarray(images, dtype=np.float32))
-    x = x.contiguous(memory_format=torch.channels_last)
+    scale = 1.0 / 255.0 if images.dtype == np.uint8 else 1.0
+    x = torch.from_numpy(np.ascontiguousarray(images))
     y = torch.from_numpy(np.asarray(labels, dtype=np.int64))
     gen = torch.Generator().manual_seed(settings.seed)
-    losses = []
+    losses: list[float] = []
+    if checkpoint is not None and Path(checkpoint).is_file():
+        state = torch.load(Path(checkpoint), map_location="cpu", weights_only=False)
+        # More epochs continue a run; anything else would mix two recipes.
+        same = dataclasses.replace(state["settings"], epochs=settings.epochs) == settings
+        if not same or state["n"] != len(x) or len(state["losses"]) > settings.epochs:
+            raise ValueError(
+                f"{checkpoint} was made with other settings or data ({state['settings']}, "
+                f"{state['n']} images): remove it to start again"
+            )
+        net.load_state_dict(state["net"])
+        opt.load_state_dict(state["opt"])
+        gen.set_state(state["gen"])
+        losses = list(state["losses"])
     net.train()
-    for _ in range(settings.epochs):
+    for epoch in range(len(losses), settings.epochs):
         order = torch.randperm(len(x), generator=gen)
         total = 0.0
         for i in range(0, len(x), settings.batch_size):
             idx = order[i : i + settings.batch_size]
+            batch = (x[idx].float() * scale).contiguous(memory_format=torch.channels_last)
             opt.zero_grad()
-            loss = loss_fn(net(x[idx]), y[idx])
+            loss = loss_fn(net(batch), y[idx])
             loss.backward()
             opt.step()
             total += loss.item() * len(idx)
         losses.append(total / len(x))
+        if checkpoint is not None:
+            state = {
+                "settings": settings,
+                "n": len(x),
+                "net": net.state_dict(),
+                "opt": opt.state_dict(),
+                "gen": gen.get_state(),
+                "losses": losses,
+            }
+            tmp = Path(checkpoint).with_suffix(".tmp")
+            torch.save(state, tmp)
+            tmp.replace(checkpoint)
+        if log is not None:
+            log(epoch, losses[-1])
     net.eval()
     return net, losses
 
 
 def save_lenet(net: LeNet, path: str | Path, dtype: torch.dtype = torch.float32) -> None:
-    """Write the weights (as dtype: float16 halves the file) and the input shape to path (.pt)."""
+    """Write the weights (as dtype: float16 halves the file), the input shape and the widths to
+    path (.pt)."""
     state = {k: v.detach().to(dtype).contiguous() for k, v in net.state_dict().items()}
     torch.save(
-        {"in_channels": net.in_channels, "image_size": net.image_size, "state": state},
+        {
+            "in_channels": net.in_channels,
+            "image_size": net.image_size,
+            "widths": list(net.widths),
+            "state": state,
+        },
         Path(path),
     )
 
@@ -286,7 +342,8 @@ def save_lenet(net: LeNet, path: str | Path, dtype: torch.dtype = torch.float32)
 def load_lenet(path: str | Path) -> LeNet:
     """Read a LeNet written by save_lenet (float32 in memory whatever the stored dtype)."""
     blob = torch.load(Path(path), map_location="cpu", weights_only=True)
-    net = LeNet(in_channels=blob["in_channels"], image_size=blob["image_size"])
+    widths = tuple(blob.get("widths", LeNet.GPD))
+    net = LeNet(blob["in_channels"], blob["image_size"], widths)
     net.load_state_dict({k: v.float() for k, v in blob["state"].items()})
     net.eval()
     return net

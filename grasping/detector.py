@@ -29,7 +29,7 @@ from grasping.classifier import (
     resolve_cnn_dtype,
 )
 from grasping.grasp import Grasp, from_gpd_hand
-from grasping.hand import HandGeometry
+from grasping.hand import ArmBody, HandGeometry
 from grasping.images import ImageGeometry, OcclusionMap, SparseGraspImages, sparse_grasp_images
 from grasping.preprocess import Cloud, preprocess
 from grasping.workers import run_tasks
@@ -67,9 +67,19 @@ class DetectorConfig:
     workspace: [[xmin, ymin, zmin], [xmax, ymax, zmax]] crop box, or None for no crop.
     approach_z_max: reject hands whose approach has a world z component above this (e.g. 0.0 keeps
         hands from coming up from under the table); None disables the filter (GPD's default).
+    approach_direction / approach_thresh_rad: GPD's filter_approach_direction: reject hands
+        whose approach is more than approach_thresh_rad from this world direction (None: off, as
+        in GPD's shipped configurations).
     table_z: world z of the table plane (m): hands whose open fingers or palm reach below
         table_z + table_clearance_m are rejected (GPD's workspace filter for a known table);
         None when the table is unknown.
+    arm_body: the robot behind the palm (grasping.hand.ArmBody), held to the same table rule
+        (GPD's workspace_grasps keeps a point behind the hand in the workspace for this); None:
+        the fingers and palm only.
+    min_separation_m / min_separation_rad: the selected grasps are distinct: a hand joins the
+        num_selected best only when, from every one already selected, its pinch point is at least
+        min_separation_m away or its approach differs by at least min_separation_rad (0, 0: a
+        plain sort, GPD without clustering).
     scorer: "cnn" (LeNet on grasp images: the classifier passed to detect(), else the shipped
         15-channel one, grasping.classifier.DEFAULT_WEIGHTS) or "antipodal" (geometry).
     image_batch: candidates per image + CNN batch; every CNN batch has exactly this many images
@@ -97,8 +107,13 @@ class DetectorConfig:
     deepen_step_m: float = 0.005
     width_margin_m: float = 0.0
     approach_z_max: float | None = None
+    approach_direction: tuple[float, float, float] | None = None
+    approach_thresh_rad: float = 2.3
     table_z: float | None = None
     table_clearance_m: float = 0.005
+    arm_body: ArmBody | None = None
+    min_separation_m: float = 0.0
+    min_separation_rad: float = 0.0
     min_points: int = 20
     scorer: Literal["cnn", "antipodal"] = "cnn"
     channels: Literal[15, 3] = 15
@@ -132,8 +147,11 @@ class DetectorConfig:
             width_margin_m=self.width_margin_m,
             min_points=self.min_points,
             approach_z_max=self.approach_z_max,
+            approach_direction=self.approach_direction,
+            approach_thresh_rad=self.approach_thresh_rad,
             table_z=self.table_z,
             table_clearance_m=self.table_clearance_m,
+            arm_body=self.arm_body,
         )
 
     def to_dict(self) -> dict:
@@ -187,8 +205,9 @@ def _no_grasp_reason(d: DetectionDiagnostics, cfg: DetectorConfig, hand: HandGeo
     return (
         f"{d.hands_feasible} collision-free hands, but {d.rejected_aperture} needed more than "
         f"{hand.max_aperture * 1000:.0f} mm, {d.rejected_approach} failed the approach filter "
-        f"(approach_z_max={cfg.approach_z_max}) and {d.rejected_table} reached below the table "
-        f"(table_z={cfg.table_z})"
+        f"(approach_z_max={cfg.approach_z_max}, approach_direction={cfg.approach_direction} "
+        f"within {cfg.approach_thresh_rad:.2f} rad) and {d.rejected_table} reached below the "
+        f"table with the fingers or the robot behind them (table_z={cfg.table_z})"
     )
 
 
@@ -358,6 +377,29 @@ def subset(cands: HandCandidates, index: slice | np.ndarray) -> HandCandidates:
     )
 
 
+def select_distinct(
+    cands: HandCandidates, scores: np.ndarray, hand: HandGeometry, cfg: DetectorConfig
+) -> np.ndarray:
+    """Indices of the cfg.num_selected best hands, best first, each at least cfg.min_separation_m
+    (pinch point) or cfg.min_separation_rad (approach) from every better one selected: the IK
+    check then gets that many different chances, not one grasp and its near copies."""
+    order = np.argsort(-scores, kind="stable")
+    if cfg.min_separation_m <= 0.0 and cfg.min_separation_rad <= 0.0:
+        return order[: cfg.num_selected]
+    approach = cands.frames_world[:, :, 0]
+    pinch = cands.base_world + hand.base_to_pinch * approach
+    cos_min = np.cos(cfg.min_separation_rad)
+    chosen: list[int] = []
+    for i in order:
+        near = np.linalg.norm(pinch[chosen] - pinch[i], axis=1) < cfg.min_separation_m
+        parallel = approach[chosen] @ approach[i] > cos_min
+        if not np.any(near & parallel):
+            chosen.append(int(i))
+            if len(chosen) == cfg.num_selected:
+                break
+    return np.array(chosen, dtype=np.int64)
+
+
 @functools.cache
 def _shipped_classifier() -> LeNet:
     return default_classifier()
@@ -447,7 +489,7 @@ def detect(
     if len(cands) == 0:
         diag.reason = _no_grasp_reason(diag, cfg, hand)
         return DetectionResult([], diag, timings)
-    best = np.argsort(-scores, kind="stable")[: cfg.num_selected]
+    best = select_distinct(cands, scores, hand, cfg)
     grasps = [
         from_gpd_hand(
             cands.base_world[i],

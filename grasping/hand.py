@@ -21,6 +21,34 @@ R2F85_BASE_TO_PINCH_M = 0.0410
 R2F85_BASE_BODY_TO_PINCH_M = 0.145
 
 
+# The rest of the 2F-85 and the Gen3 wrist behind the palm, from the Menagerie collision geoms
+# (assets/kinova_gen3/hand_measurement.measure_arm_body, open gripper) in GPD's hand frame: u
+# along the approach from the palm plane (negative: behind it), v along the closing direction, w
+# along the hand axis.
+# The linkage (drivers and couplers) spreads wider than the fingers when open:
+R2F85_LINKAGE_BOX_M = ((-0.0592, -0.0742, -0.0135), (-0.0001, 0.0742, 0.0135))
+# The 2F-85 housing and the Gen3 bracelet (rigid to the gripper); the bracelet's connector bump
+# is on one side of w, and the executor may turn the hand by 180 deg, so w is symmetric:
+R2F85_BODY_BOX_M = ((-0.1630, -0.0455, -0.0747), (-0.0140, 0.0455, 0.0747))
+# spherical_wrist_2 turns about the approach axis with joint 7, so it sweeps a cylinder:
+# (u from, u to, radius)
+GEN3_WRIST_CYLINDER_M = (-0.3065, -0.1530, 0.0532)
+
+
+@dataclass(frozen=True)
+class ArmBody:
+    """What of the robot is behind the palm, for the table rule: boxes rigid to the hand (hand
+    frame (u, v, w) lower and upper corners, m) and a cylinder about the approach axis (u from,
+    u to, radius) for the last wrist link, which turns about it."""
+
+    boxes: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...]
+    wrist_cylinder: tuple[float, float, float]
+
+    @classmethod
+    def kinova_gen3_2f85(cls) -> ArmBody:
+        return cls((R2F85_LINKAGE_BOX_M, R2F85_BODY_BOX_M), GEN3_WRIST_CYLINDER_M)
+
+
 @dataclass(frozen=True)
 class HandGeometry:
     """A parallel-jaw hand as GPD models it (metres, hand frame).

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -17,7 +18,6 @@ from benchmark.grasp_data import (
     load_split,
 )
 from grasping.classifier import DEFAULT_WEIGHTS, default_classifier, load_lenet, score_images
-from grasping.detector import DetectorConfig
 
 
 def test_splits_exclude_the_benchmark_objects_and_each_other():
@@ -26,22 +26,28 @@ def test_splits_exclude_the_benchmark_objects_and_each_other():
     assert not set(TRAIN_OBJECTS) & set(HELDOUT_OBJECTS)
 
 
-def test_one_view_gives_labelled_candidates_of_both_classes(tmp_path, ycb_root):
-    config = GraspDataConfig(
-        detector=DetectorConfig(scorer="antipodal", num_samples=120), max_per_view=40
-    )
-    manifest = generate(tmp_path, ["004_sugar_box"], 1, seed=100, split="t", config=config)
+def test_one_view_gives_labelled_candidates_of_every_cloud(tmp_path, ycb_root):
+    clouds = ("gpd", "gpd+oracle")
+    detector = dataclasses.replace(GraspDataConfig().detector, num_samples=120)
+    config = GraspDataConfig(detector=detector, clouds=clouds, max_per_view=40)
+    manifest = generate(tmp_path, ["004_sugar_box"], 1, seed=1100, split="t", config=config)
     entry = manifest["objects"]["004_sugar_box"]
-    assert entry["views_ok"] == 1
-    assert entry["positives"] > 0 and entry["negatives"] > 0
-    assert entry["positives"] <= 20 and entry["kept"] == 40  # up to half positives
-    assert entry["candidates"] >= entry["kept"]
+    assert entry["views_ok"] == 1 and manifest["clouds"] == list(clouds)
+    per_cloud = entry["views"][0]["clouds"]
+    assert set(per_cloud) == set(clouds)
+    for counts in per_cloud.values():
+        assert 0 < counts["kept_positive"] <= 20 and counts["kept"] == 40  # up to half positives
+        assert counts["candidates"] >= counts["kept"]
+    assert entry["kept"] == 80 and entry["positives"] == sum(
+        c["kept_positive"] for c in per_cloud.values()
+    )
     assert json.loads((tmp_path / "t" / "manifest.json").read_text()) == manifest
     data = load_split(tmp_path, "t")
     n = entry["kept"]
     assert data.images.shape == (n, 15, 60, 60) and data.images.dtype == np.uint8
     assert data.labels.shape == (n,) and data.labels.sum() == entry["positives"]
-    assert data.object_ids == ("004_sugar_box",)
+    assert data.object_ids == ("004_sugar_box",) and data.clouds == clouds
+    assert np.bincount(data.cloud_index).tolist() == [40, 40]
     assert np.all(data.pose_index == 0) and np.all(data.object_index == 0)
     assert data.images.max() > 0  # the images are not empty
     with np.load(tmp_path / "t" / entry["shard"]) as shard:
@@ -50,9 +56,14 @@ def test_one_view_gives_labelled_candidates_of_both_classes(tmp_path, ycb_root):
         assert np.all(shard["width_m"] <= 0.085)
 
 
+def test_training_views_use_data_seeds(tmp_path, ycb_root):
+    with pytest.raises(ValueError, match="benchmark seed"):
+        generate(tmp_path, ["004_sugar_box"], 1, seed=100, split="t")
+
+
 def test_benchmark_objects_are_refused(tmp_path, ycb_root):
     with pytest.raises(ValueError, match="benchmark"):
-        generate(tmp_path, ["mustard"], 1, seed=0, split="t")
+        generate(tmp_path, ["mustard"], 1, seed=1100, split="t")
 
 
 def test_shipped_classifier_loads_and_scores_deterministically():

@@ -108,3 +108,56 @@ def measure() -> dict[str, float]:
     out["base_to_pinch"] = out["pinch_z"] - out["palm_z"]
     out["outer_diameter"] = out["aperture_open"] + 2 * out["finger_width"]
     return out
+
+
+# Bodies behind the palm, by what they are to the table rule (grasping.hand.ArmBody).
+LINKAGE_BODIES = ("left_driver", "right_driver", "left_coupler", "right_coupler")
+BODY_BODIES = ("base", "bracelet_link")
+WRIST_BODY = "spherical_wrist_2_link"
+
+
+def _geom_points(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> np.ndarray:
+    """World points bounding a geom: a mesh's vertices, else the corners of its bounding box."""
+    if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = model.geom_dataid[geom]
+        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        local = model.mesh_vert[start : start + count]
+    else:
+        centre, half = model.geom_aabb[geom, :3], model.geom_aabb[geom, 3:]
+        signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+        local = centre + signs * half
+    return local @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom]
+
+
+def measure_arm_body() -> dict[str, tuple[float, ...]]:
+    """The robot behind the palm in GPD's hand frame (u along the approach from the palm plane,
+    v closing, w hand axis; m) with the gripper open: the (lower, upper) corners of the linkage's
+    and of the housing + bracelet's collision geoms (w made symmetric: the hand may be turned by
+    180 deg), and the u range and radius about the approach axis of the last wrist link."""
+    from assets.kinova_gen3 import robot
+
+    model = robot.build_robot_spec().compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    tcp = model.site(robot.TCP_SITE).id
+    rot, pinch = data.site_xmat[tcp].reshape(3, 3), data.site_xpos[tcp]
+    palm_to_pinch = measure()["base_to_pinch"]
+
+    def hand_frame(bodies: tuple[str, ...]) -> np.ndarray:
+        ids = {model.body(n).id for n in bodies}
+        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in ids]
+        geoms = [g for g in geoms if model.geom_contype[g] or model.geom_conaffinity[g]]
+        local = (np.vstack([_geom_points(model, data, g) for g in geoms]) - pinch) @ rot
+        # site axes: z approach, y closing, x = -(approach x closing) along the pad width
+        return np.column_stack([local[:, 2] + palm_to_pinch, local[:, 1], -local[:, 0]])
+
+    out: dict[str, tuple[float, ...]] = {}
+    for name, bodies in (("linkage", LINKAGE_BODIES), ("body", BODY_BODIES)):
+        uvw = hand_frame(tuple(robot.GRIPPER_PREFIX + b for b in bodies if b != "bracelet_link"))
+        if "bracelet_link" in bodies:
+            uvw = np.vstack([uvw, hand_frame(("bracelet_link",))])
+        w = float(np.abs(uvw[:, 2]).max())
+        out[name] = (*uvw[:, :2].min(axis=0), -w, *uvw[:, :2].max(axis=0), w)
+    wrist = hand_frame((WRIST_BODY,))
+    out["wrist"] = (wrist[:, 0].min(), wrist[:, 0].max(), np.hypot(wrist[:, 1], wrist[:, 2]).max())
+    return {k: tuple(float(x) for x in v) for k, v in out.items()}

@@ -43,16 +43,27 @@ from assets.paths import cache_dir
 from assets.ycb import proxies
 from assets.ycb.catalog import ObjectSpec
 from assets.ycb.decomposition import decompose_or_hull
-from assets.ycb.mesh import clean_mesh, load_mesh_file, sample_surface
+from assets.ycb.mesh import (
+    clean_mesh,
+    load_mesh_file,
+    sample_surface,
+    sample_surface_faces,
+    winding_numbers,
+)
+from assets.ycb.refine import RefineParams, refine_hulls
 
-BUILD_VERSION = 1
+BUILD_VERSION = 2  # 2: coacd 0.05 / 64 hulls, refined onto the visual surface
 _log = logging.getLogger(__name__)
 # Surface distances: query points against a much denser sample of the other surface, which keeps
 # the sampling floor ~0.3 mm on a 0.2 m object (no exact point-to-mesh query without rtree).
 _FIDELITY_QUERY_POINTS = 5000
 _FIDELITY_TARGET_POINTS = 200_000
 _FIDELITY_SEED = 0
-_BURIED_M = 1e-4  # a hull-surface point this deep inside another hull is interior
+# Openings: free space this far from the surface is where a finger can be (2F-85 pads are 8 mm).
+_OPENING_MARGIN_M = 0.005
+_FREE_SPACE_POINTS = 3_000
+_ON_SURFACE_M = 0.001  # a hull point this close to the mesh counts as on it, inside or not
+_BURIED_M = 1e-4  # a hull-surface point within this of another hull (or inside it) is interior
 
 
 @dataclass(frozen=True)
@@ -67,6 +78,10 @@ class BuildParams:
     fast_simplification package, and vertex clustering (measured) breaks manifoldness, so coacd
     remeshes anyway and neither time nor fidelity improved.
 
+    The hulls must be the surface the camera sees (the fingers touch them): coacd at threshold
+    0.05 with up to 64 hulls, then `assets.ycb.refine` snaps each hull onto the mesh and splits the
+    ones that still bridge an opening (BUILD_REPORT.md: hull counts and p99 distances both ways).
+
     threshold: coacd concavity threshold (smaller = more, tighter hulls, slower).
     max_convex_hull: cap on hulls per object (coacd merges down to it).
     preprocess_mode / preprocess_resolution: coacd's manifold remeshing ("auto" only for
@@ -74,12 +89,14 @@ class BuildParams:
     resolution, mcts_nodes, mcts_iterations, mcts_max_depth: coacd's sampling and cut-search
         budget; the defaults here are smaller than coacd's (2000, 20, 150, 3) for a ~3x speed-up.
     max_hull_vertices: coacd decimates each hull to at most this many vertices (cheaper contacts).
+    refine_tolerance_m / refine_max_depth: assets.ycb.refine's tolerance (p99 distance of a
+        hull's outer surface to the mesh) and split depth; refine_max_depth 0 keeps coacd's hulls.
     sliver_min_faces: connected parts with fewer faces are dropped when cleaning.
     seed: coacd's random seed, for reproducible hulls.
     """
 
-    threshold: float = 0.1
-    max_convex_hull: int = 16
+    threshold: float = 0.05
+    max_convex_hull: int = 64
     preprocess_mode: str = "auto"
     preprocess_resolution: int = 50
     resolution: int = 1000
@@ -87,6 +104,8 @@ class BuildParams:
     mcts_iterations: int = 60
     mcts_max_depth: int = 2
     max_hull_vertices: int = 256
+    refine_tolerance_m: float = 0.0025
+    refine_max_depth: int = 3
     sliver_min_faces: int = 10
     seed: int = 0
 
@@ -158,8 +177,9 @@ def _file_sha256(path: Path) -> str:
 def decompose(
     mesh: trimesh.Trimesh, params: BuildParams, name: str = "mesh"
 ) -> tuple[list[trimesh.Trimesh], str]:
-    """coacd convex decomposition of a mesh (same frame in and out), with the method used: "coacd",
-    or the sentence of `decomposition.decompose_or_hull` when coacd timed out."""
+    """coacd convex decomposition of a mesh refined onto it (same frame in and out), with the
+    method used: "coacd", or the sentence of `decomposition.decompose_or_hull` when coacd timed
+    out (its single hull is not refined: that object is convex)."""
     kwargs = {
         "threshold": params.threshold,
         "max_convex_hull": params.max_convex_hull,
@@ -173,7 +193,15 @@ def decompose(
         "max_ch_vertex": params.max_hull_vertices,
         "seed": params.seed,
     }
-    return decompose_or_hull(mesh, kwargs, params.max_hull_vertices, name)
+    hulls, how = decompose_or_hull(mesh, kwargs, params.max_hull_vertices, name)
+    if params.refine_max_depth > 0 and how == "coacd":
+        refine = RefineParams(
+            tolerance_m=params.refine_tolerance_m,
+            max_depth=params.refine_max_depth,
+            max_vertices=params.max_hull_vertices,
+        )
+        hulls = refine_hulls(mesh, hulls, refine)
+    return hulls, how
 
 
 def _solid_inertia(
@@ -215,25 +243,61 @@ def _distances(a: trimesh.Trimesh, b: trimesh.Trimesh, rng: np.random.Generator)
 def _outer_distances(
     hulls: Sequence[trimesh.Trimesh], mesh: trimesh.Trimesh, rng: np.random.Generator
 ) -> np.ndarray:
-    """Distances (m) from the outer surface of the hull union to the mesh. Points on a hull face
-    that lies inside another hull (the cuts of a solid object) are not part of the collision
-    boundary and are dropped."""
-    points = sample_surface(trimesh.util.concatenate(list(hulls)), 2 * _FIDELITY_QUERY_POINTS, rng)
+    """Distances (m) from the touchable surface of the hull union to the mesh. Dropped: points of a
+    hull's face that lie inside or on another hull (the cuts of a solid object, which coacd makes
+    coplanar), and points inside the mesh's material (winding number > 0.5: faces in a gap between
+    hulls, under the visual surface, which no finger can reach)."""
+    points, face = sample_surface_faces(
+        trimesh.util.concatenate(list(hulls)), 2 * _FIDELITY_QUERY_POINTS, rng
+    )
+    owner = np.repeat(np.arange(len(hulls)), [len(h.faces) for h in hulls])[face]
     buried = np.zeros(len(points), dtype=bool)
-    for hull in hulls:
+    for k, hull in enumerate(hulls):
         offsets = points @ hull.face_normals.T - (hull.triangles[:, 0] * hull.face_normals).sum(1)
-        buried |= np.all(offsets < -_BURIED_M, axis=1)
+        buried |= (owner != k) & np.all(offsets < _BURIED_M, axis=1)
     target = cKDTree(sample_surface(mesh, _FIDELITY_TARGET_POINTS, rng))
-    return target.query(points[~buried][:_FIDELITY_QUERY_POINTS])[0]
+    points = points[~buried][: 2 * _FIDELITY_QUERY_POINTS]
+    dist = target.query(points)[0]
+    # Only points off the surface can be inside the material; the winding test is the costly part.
+    off = np.flatnonzero(dist > _ON_SURFACE_M)
+    inside = np.zeros(len(points), dtype=bool)
+    inside[off] = winding_numbers(mesh, points[off]) > 0.5
+    return dist[~inside][:_FIDELITY_QUERY_POINTS]
+
+
+def _free_space_filled(
+    mesh: trimesh.Trimesh, hulls: Sequence[trimesh.Trimesh], rng: np.random.Generator
+) -> tuple[float, int]:
+    """The fraction of the free space inside the mesh's convex hull and more than
+    _OPENING_MARGIN_M from its surface (the inside of a mug, a handle's hole, a clamp's jaws:
+    where a finger may go) that the hulls fill, and how many sample points measured it."""
+    box = mesh.convex_hull
+    lo, hi = box.bounds
+    points = rng.uniform(lo, hi, (_FREE_SPACE_POINTS, 3))
+    normals = np.asarray(box.face_normals)
+    planes = (box.triangles[:, 0] * normals).sum(1)
+    points = points[np.all(points @ normals.T - planes <= 0.0, axis=1)]
+    near = cKDTree(sample_surface(mesh, _FIDELITY_TARGET_POINTS, rng)).query(points)[0]
+    points = points[near > _OPENING_MARGIN_M]
+    points = points[winding_numbers(mesh, points) <= 0.5]
+    if len(points) == 0:
+        return 0.0, 0
+    filled = np.zeros(len(points), dtype=bool)
+    for hull in hulls:
+        hn = np.asarray(hull.face_normals)
+        filled |= np.all(points @ hn.T - (hull.triangles[:, 0] * hn).sum(1) <= 0.0, axis=1)
+    return float(filled.mean()), len(points)
 
 
 def _fidelity(mesh: trimesh.Trimesh, hulls: Sequence[trimesh.Trimesh]) -> dict[str, float | None]:
-    """How well the hulls match the mesh: volume ratio and surface distances (mm)."""
+    """How well the hulls match the mesh: volume ratio, surface distances (mm) and how much of
+    the free space between the object's parts they fill."""
     rng = np.random.default_rng(_FIDELITY_SEED)
     union = trimesh.util.concatenate(list(hulls))
     mesh_to_hull = _distances(mesh, union, rng)
     hull_to_mesh = _outer_distances(hulls, mesh, rng)
     hull_volume = float(sum(h.volume for h in hulls))
+    filled, n_free = _free_space_filled(mesh, hulls, rng)
     return {
         "hull_volume_m3": hull_volume,
         "mesh_volume_m3": float(mesh.volume) if mesh.is_watertight else None,
@@ -241,7 +305,11 @@ def _fidelity(mesh: trimesh.Trimesh, hulls: Sequence[trimesh.Trimesh]) -> dict[s
         "chamfer_mm": 500.0 * float(mesh_to_hull.mean() + hull_to_mesh.mean()),
         "mesh_to_hull_mean_mm": 1000.0 * float(mesh_to_hull.mean()),
         "hull_to_mesh_mean_mm": 1000.0 * float(hull_to_mesh.mean()),
+        "mesh_to_hull_p99_mm": 1000.0 * float(np.quantile(mesh_to_hull, 0.99)),
+        "hull_to_mesh_p99_mm": 1000.0 * float(np.quantile(hull_to_mesh, 0.99)),
         "hausdorff_mm": 1000.0 * float(max(mesh_to_hull.max(), hull_to_mesh.max())),
+        "free_space_filled": filled,
+        "free_space_points": n_free,
     }
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numba
 import numpy as np
 import trimesh
 
@@ -66,3 +67,42 @@ def sample_surface_faces(
 def sample_surface(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> np.ndarray:
     """n points (n, 3) uniformly by area on the mesh surface, in the mesh's frame (meters)."""
     return sample_surface_faces(mesh, n, rng)[0]
+
+
+@numba.njit(cache=True)
+def _winding_kernel(points: np.ndarray, tris: np.ndarray) -> np.ndarray:  # pragma: no cover
+    out = np.zeros(len(points))
+    for i in range(len(points)):
+        total = 0.0
+        for t in range(len(tris)):
+            ax = tris[t, 0, 0] - points[i, 0]
+            ay = tris[t, 0, 1] - points[i, 1]
+            az = tris[t, 0, 2] - points[i, 2]
+            bx = tris[t, 1, 0] - points[i, 0]
+            by = tris[t, 1, 1] - points[i, 1]
+            bz = tris[t, 1, 2] - points[i, 2]
+            cx = tris[t, 2, 0] - points[i, 0]
+            cy = tris[t, 2, 1] - points[i, 1]
+            cz = tris[t, 2, 2] - points[i, 2]
+            la = np.sqrt(ax * ax + ay * ay + az * az)
+            lb = np.sqrt(bx * bx + by * by + bz * bz)
+            lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+            det = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+            div = (
+                la * lb * lc
+                + (ax * bx + ay * by + az * bz) * lc
+                + (bx * cx + by * cy + bz * cz) * la
+                + (cx * ax + cy * ay + cz * az) * lb
+            )
+            total += np.arctan2(det, div)
+        out[i] = total / (2.0 * np.pi)
+    return out
+
+
+def winding_numbers(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """The generalised winding number (n,) of each point with respect to the mesh surface: the
+    summed solid angle of its triangles over 4 pi (Van Oosterom and Strackee's formula). ~1 inside
+    a closed, outward-facing surface, ~0 outside, and a robust inside test (> 0.5) for open scans
+    such as 001_chips_can's, where a ray test has no answer."""
+    tris = np.ascontiguousarray(mesh.triangles, dtype=np.float64)
+    return _winding_kernel(np.ascontiguousarray(points, dtype=np.float64), tris)
