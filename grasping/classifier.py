@@ -358,6 +358,6 @@ def default_classifier() -> LeNet:
     if not DEFAULT_WEIGHTS.is_file():
         raise FileNotFoundError(
             f"shipped grasp classifier {DEFAULT_WEIGHTS} is missing: reinstall the package or "
-            "retrain it with scripts/experiments/grasp_classifier.py (grasping/weights/README.md)"
+            "retrain it with bench classifier train (grasping/weights/README.md)"
         )
     return load_lenet(DEFAULT_WEIGHTS)

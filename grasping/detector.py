@@ -470,7 +470,7 @@ def detect(
         if cfg.channels != 15:
             raise ValueError(
                 f"scorer 'cnn' with {cfg.channels}-channel images needs a trained LeNet (only a "
-                "15-channel one is shipped): train one (scripts/experiments/grasp_classifier.py, "
+                "15-channel one is shipped): train one (bench classifier train, "
                 "grasping.classifier.train_lenet), load it with grasping.classifier.load_lenet "
                 "and pass classifier=..., or use DetectorConfig(scorer='antipodal')"
             )
