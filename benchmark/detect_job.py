@@ -25,6 +25,7 @@ import numpy as np
 
 from assets.errors import UserError
 from assets.ycb.build import BuiltObject
+from assets.ycb.user_table import not_in_meters
 from benchmark.grasp_figure import save_grasps_figure
 from benchmark.methods import CompletionContext, Method, MethodError, resolve_method
 from benchmark.trial import (
@@ -97,6 +98,10 @@ def read_cloud(path: Path) -> np.ndarray:
     points = points[np.isfinite(points).all(axis=1)]
     if len(points) == 0:
         raise CloudFileError(f"{path}: the cloud has no (finite) points")
+    # A cloud in mm ran the detector for a minute on a 3 m "object" and returned grasps.
+    problem = not_in_meters(float(np.ptp(points, axis=0).max()))
+    if problem:
+        raise CloudFileError(f"{path}: the cloud {problem}")
     return points
 
 

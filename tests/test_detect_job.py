@@ -208,6 +208,8 @@ def test_unknown_method_is_rejected():
         (["--cloud", "c.pcd", "--camera", "0,0,1"], "unknown cloud format"),
         (["--cloud", "empty.xyz", "--camera", "0,0,1"], "has no points"),
         (["--object", "jello", "--pose", "0", "--method", "nope"], "unknown method"),
+        # The units rule of objects.csv meshes (assets.ycb.user_table.not_in_meters).
+        (["--cloud", "mm.xyz", "--camera=0,0,1"], "is 90 units long, outside 0.01..1 m: export"),
         (
             ["--cloud", "tiny.xyz", "--camera=0,0,1", "--method", "gpd+completion"],
             "tiny.xyz (10 points): completion needs at least 64",
@@ -220,6 +222,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, args, s
     Path("empty.xyz").write_text("")
     Path("c.pcd").write_text("")
     Path("tiny.xyz").write_text("\n".join(f"{0.01 * i} 0 0.5" for i in range(10)))
+    Path("mm.xyz").write_text("\n".join(f"{10 * i} 0 500" for i in range(10)))  # tiny.xyz in mm
     assert _detect([*args, "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert says in err and err.count("\n") == 1, err

@@ -206,12 +206,22 @@ def _check_mesh(where: str, mesh_path: Path) -> Path:
         raise UserTableError(
             f"{where}: mesh {mesh_path} is not a readable triangle mesh: export it again"
         ) from None
-    if not MIN_EXTENT_M <= extent <= MAX_EXTENT_M:
-        raise UserTableError(
-            f"{where}: mesh {mesh_path.name} is {extent:g} units long, outside "
-            f"{MIN_EXTENT_M:g}..{MAX_EXTENT_M:g} m: export it in meters (not mm or cm)"
-        )
+    problem = not_in_meters(extent)
+    if problem:
+        raise UserTableError(f"{where}: mesh {mesh_path.name} {problem}")
     return mesh_path
+
+
+def not_in_meters(extent: float) -> str:
+    """'' when an object whose longest side is `extent` file units is plausibly in meters, else
+    the one-line reason and fix (the one units rule of objects.csv meshes and `bench detect
+    --cloud` files)."""
+    if MIN_EXTENT_M <= extent <= MAX_EXTENT_M:
+        return ""
+    return (
+        f"is {extent:g} units long, outside {MIN_EXTENT_M:g}..{MAX_EXTENT_M:g} m: "
+        "export it in meters (not mm or cm)"
+    )
 
 
 @functools.cache
