@@ -260,6 +260,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             save_artifacts=args.save_artifacts,
             ycb_root=args.ycb_root,
             cache_dir=args.cache_dir,
+            videos=args.videos,
+            retry_errors=args.retry_errors,
         )
         outcome = run_benchmark(args.out, config, progress=not args.quiet, argv=sys.argv)
     except RunInterrupted as exc:
@@ -287,6 +289,55 @@ def _cmd_pool(args: argparse.Namespace) -> int:
     command = shlex.join(["bench", *sys.argv[1:]]) if sys.argv[1:2] == ["pool"] else "bench pool"
     text = write_pooled(args.runs, args.out, command)
     print(text.split("\n\n## ")[0])
+    return 0
+
+
+def _video_size(text: str) -> tuple[int, int]:
+    """argparse type of --size WxH (pixels)."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"give WIDTHxHEIGHT in pixels, got {text!r}") from None
+    return width, height
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from benchmark.replay import replay_trial
+    from benchmark.video import VideoConfig
+
+    width, height = args.size
+    result = replay_trial(
+        args.run,
+        args.object,
+        args.pose,
+        args.method,
+        args.out,
+        VideoConfig(width=width, height=height, fps=args.fps),
+        ycb_root=args.ycb_root,
+        cache_dir=args.cache_dir,
+    )
+    row = result.recorded
+    outcome = "success" if row["success"] == "1" else f"failure ({row['reason']})"
+    where = f"{row['object']} pose {row['pose_index']} {row['method']}"
+    if result.video is None:
+        print(f"{where}: no video (the trial ended before detection: {row['message']})")
+    else:
+        size = result.video.stat().st_size / 1e6
+        print(
+            f"{where}: {result.n_frames} frames, {size:.2f} MB, {result.seconds:.1f} s "
+            f"-> {result.video}"
+        )
+    if result.mismatches:
+        print(
+            f"bench replay: the replay differs from trials.csv ({outcome} recorded): "
+            + "; ".join(result.mismatches),
+            file=sys.stderr,
+        )
+        return 1
+    print(
+        f"replayed outcome equals trials.csv: {outcome}, executed rank "
+        f"{row['executed_rank'] or 'none'}, grasp columns identical"
+    )
     return 0
 
 
@@ -447,6 +498,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=True,
         help="keep depth, clouds and grasps per trial for `bench show` (default on)",
     )
+    run.add_argument(
+        "--videos",
+        choices=("all", "failures"),
+        default=None,
+        help="film every trial (all) or keep only the failures' videos: <method>.mp4 in each "
+        "trial's artefact folder (a few seconds of CPU per filmed trial; outcomes unchanged)",
+    )
+    run.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="run again exactly the trials whose rows are `error` (a killed worker, a lost node) "
+        "and replace their rows; every other finished trial is kept",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_data_flags(run)
     run.set_defaults(func=_cmd_run)
@@ -457,6 +521,27 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--methods", default=None, help="comma-separated (default: all of the run)")
     _add_data_flags(show)
     show.set_defaults(func=_cmd_show)
+
+    replay = sub.add_parser(
+        "replay",
+        help="simulate one trial of a run again into a video, and check it against trials.csv",
+        description="Re-simulate one trial of a `bench run` folder from its seed and configuration "
+        "(same versions required), write a video (fixed scene camera, wrist depth inset, the "
+        "top-5 grasps at detection, phase and outcome), and check that the outcome and the "
+        "executed grasp equal the trial's row of trials.csv (exit code 1 when they differ).",
+    )
+    replay.add_argument("--run", type=Path, required=True, help="run folder of `bench run`")
+    _add_trial_flags(replay, seed=False)
+    replay.add_argument("--method", required=True, help="a method of the run, e.g. gpd")
+    replay.add_argument("--out", type=Path, required=True, help="video file: .mp4, .gif or .webp")
+    replay.add_argument(
+        "--size", type=_video_size, default=(640, 480), metavar="WxH", help="default 640x480"
+    )
+    replay.add_argument(
+        "--fps", type=float, default=30.0, help="frames per simulated second (default 30)"
+    )
+    _add_data_flags(replay)
+    replay.set_defaults(func=_cmd_replay)
 
     pool = sub.add_parser(
         "pool", help="one summary of finished runs of one table under different seeds"

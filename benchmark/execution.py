@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import mujoco
 import numpy as np
@@ -137,6 +137,16 @@ class _Unstable(Exception):
     """Raised inside the control loop when the physics state is no longer trustworthy."""
 
 
+class Recorder(Protocol):
+    """What watches an execution: `snap` at each phase end (start, pre-grasp, grasp, closed,
+    lifted, held), `tick` after every control period. It may only read `data` (the outcome must
+    not depend on whether anything watched)."""
+
+    def snap(self, data: mujoco.MjData, label: str) -> None: ...
+
+    def tick(self, data: mujoco.MjData) -> None: ...
+
+
 class FrameRecorder:
     """RGB snapshots from a fixed free camera looking at `lookat` (world, m); needs an OpenGL
     context (MUJOCO_GL=egl on headless machines). Call `close()` at the end."""
@@ -165,6 +175,9 @@ class FrameRecorder:
         self._renderer.update_scene(data, camera=self.camera)
         self.frames.append(self._renderer.render().copy())
         self.labels.append(label)
+
+    def tick(self, data: mujoco.MjData) -> None:
+        """Phase ends only: nothing between them."""
 
     def close(self) -> None:
         self._renderer.close()
@@ -271,8 +284,10 @@ class GraspExecutor:
         path: Callable[[float], np.ndarray] | None,
         duration_s: float,
         warnings_before: np.ndarray,
+        tick: Callable[[mujoco.MjData], None] | None = None,
     ) -> None:
-        """Step physics for `duration_s`, updating arm targets from path(t / duration) if given."""
+        """Step physics for `duration_s`, updating arm targets from path(t / duration) if given;
+        tick(data) after each control period (a Recorder's)."""
         model, data = self.scene.model, self.scene.data
         ticks = max(1, math.ceil(duration_s / (self._nstep * model.opt.timestep)))
         for k in range(1, ticks + 1):
@@ -280,6 +295,8 @@ class GraspExecutor:
                 data.ctrl[self._arm_act] = path(k / ticks)
             mujoco.mj_step(model, data, nstep=self._nstep)
             self._check_stable(warnings_before)
+            if tick is not None:
+                tick(data)
 
     def _segment_time(
         self, waypoints: np.ndarray, cartesian_length_m: float, speed: float
@@ -310,9 +327,7 @@ class GraspExecutor:
             return rank, result, reasons, time.perf_counter() - t0
         return None, None, reasons, time.perf_counter() - t0
 
-    def execute(
-        self, grasps: Sequence[Grasp], recorder: FrameRecorder | None = None
-    ) -> ExecutionResult:
+    def execute(self, grasps: Sequence[Grasp], recorder: Recorder | None = None) -> ExecutionResult:
         """Try-in-order: execute the first feasible grasp of the ranked list (physics in place)."""
         t_start = time.perf_counter()
         rank, plan, reasons, ik_s = self.plan_first_feasible(grasps)
@@ -343,16 +358,17 @@ class GraspExecutor:
         except _Unstable as exc:
             result.success, result.reason, result.detail = False, "unstable", str(exc)
         timings["total"] = time.perf_counter() - t_start
-        if recorder is not None:
+        if isinstance(recorder, FrameRecorder):
             result.frames, result.frame_labels = recorder.frames, recorder.labels
         return result
 
     def _execute_plan(
-        self, plan: GraspPlan, result: ExecutionResult, recorder: FrameRecorder | None
+        self, plan: GraspPlan, result: ExecutionResult, recorder: Recorder | None
     ) -> None:
         cfg, ik_cfg = self.config, self.ik.config
         data = self.scene.data
         snap = (lambda label: recorder.snap(data, label)) if recorder else (lambda label: None)
+        tick = recorder.tick if recorder else None
         warnings0 = self._bad_state_warnings()
         com0 = self._object_com()
         timings = result.timings_s
@@ -360,22 +376,23 @@ class GraspExecutor:
 
         t0 = time.perf_counter()
         to_pre = np.array([data.ctrl[self._arm_act], plan.q_pregrasp])
-        self._run(_waypoint_path(to_pre), self._segment_time(to_pre, 0.0, 0.0), warnings0)
-        self._run(None, cfg.dwell_s, warnings0)
+        self._run(_waypoint_path(to_pre), self._segment_time(to_pre, 0.0, 0.0), warnings0, tick)
+        self._run(None, cfg.dwell_s, warnings0, tick)
         snap("pre-grasp")
         self._run(
             _waypoint_path(plan.approach_q),
             self._segment_time(plan.approach_q, ik_cfg.pregrasp_distance_m, cfg.approach_speed_m_s),
             warnings0,
+            tick,
         )
-        self._run(None, cfg.dwell_s, warnings0)
+        self._run(None, cfg.dwell_s, warnings0, tick)
         snap("grasp")
         timings["approach"] = time.perf_counter() - t0
         result.displacement_before_close_m = float(np.linalg.norm(self._object_com() - com0))
 
         t0 = time.perf_counter()
         data.ctrl[self._gripper_act] = GRIPPER_CTRL_CLOSED
-        self._run(None, cfg.close_s, warnings0)
+        self._run(None, cfg.close_s, warnings0, tick)
         snap("closed")
         timings["close"] = time.perf_counter() - t0
         closed_left, closed_right = self.pad_contacts(cfg.pinch_angle_deg)
@@ -385,12 +402,13 @@ class GraspExecutor:
             _waypoint_path(plan.lift_q),
             self._segment_time(plan.lift_q, ik_cfg.lift_height_m, cfg.lift_speed_m_s),
             warnings0,
+            tick,
         )
         snap("lifted")
         timings["lift"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        self._run(None, cfg.hold_s, warnings0)
+        self._run(None, cfg.hold_s, warnings0, tick)
         snap("held")
         timings["hold"] = time.perf_counter() - t0
 

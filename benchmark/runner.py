@@ -51,7 +51,15 @@ from benchmark.methods import (
 )
 from benchmark.scheduling import Job
 from benchmark.seeding import check_benchmark_seed
-from benchmark.trial import COLUMNS, TrialKey, TrialRunner, blank_row, trial_key
+from benchmark.trial import (
+    COLUMNS,
+    VIDEO_CHOICES,
+    TrialKey,
+    TrialRunner,
+    VideoChoice,
+    blank_row,
+    trial_key,
+)
 from benchmark.workers import run_in_workers
 from benchmark.world import WorldConfig, resolve_objects
 
@@ -75,7 +83,10 @@ class RunConfig:
     (benchmark.methods.resolve_method); objects_dir: the folder of the user's objects.csv
     (default $SIM3DSGRASP_OBJECTS_DIR, see assets.ycb.user_table). backend: "local" (worker
     processes; workers 0 = in this process) or "ray" (benchmark.ray_backend: workers = Ray actors,
-    0 = one per CPU of the cluster at ray_address, a new local one when None)."""
+    0 = one per CPU of the cluster at ray_address, a new local one when None). videos: "all" /
+    "failures" films those trials into their artefact folders (needs save_artifacts; changes no
+    outcome, so it is not part of the fingerprint). retry_errors: the trials whose rows are
+    `error` are run again and their rows replaced (every other finished trial is kept)."""
 
     objects: str = "all"
     trials: int = 10
@@ -89,8 +100,18 @@ class RunConfig:
     objects_dir: Path | None = None
     backend: str = "local"
     ray_address: str | None = None
+    videos: VideoChoice | None = None
+    retry_errors: bool = False
 
     def __post_init__(self) -> None:
+        if self.videos is not None and self.videos not in VIDEO_CHOICES:
+            raise RunError(
+                f"--videos must be one of {', '.join(VIDEO_CHOICES)}, got {self.videos!r}"
+            )
+        if self.videos is not None and not self.save_artifacts:
+            raise RunError(
+                "--videos go into the trials' artefact folders: drop --no-save-artifacts"
+            )
         if self.backend not in BACKENDS:
             raise RunError(f"--backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
         if self.ray_address is not None and self.backend != "ray":
@@ -165,6 +186,37 @@ class TrialLog:
         os.close(self._fd)
 
 
+def drop_trials(path: Path, keys: set[TrialKey]) -> int:
+    """Remove the rows of `keys` from trials.csv so that a run redoes those trials (--retry-errors);
+    every other line is kept byte for byte. The file is replaced atomically (a crash leaves the
+    old or the new one, and a dropped trial is missing, which a rerun redoes). Returns the number
+    of rows removed."""
+    if not keys or not path.is_file():
+        return 0
+    lines = path.read_bytes().decode("utf-8").splitlines(keepends=True)
+    header, body = lines[:1], [line for line in lines[1:] if line.endswith("\n")]
+    names = next(csv.reader(header))
+    kept = [
+        line
+        for line in body
+        if trial_key(dict(zip(names, next(csv.reader([line])), strict=True))) not in keys
+    ]
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8", newline="") as f:
+        f.writelines(header + kept)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return len(body) - len(kept)
+
+
+def error_trials(path: Path) -> set[TrialKey]:
+    """The trials whose rows in trials.csv are `error` (none when there is no file)."""
+    if not path.is_file():
+        return set()
+    return {trial_key(r) for r in read_rows(path) if r["reason"] == "error"}
+
+
 def _cell(value: Any) -> str:
     if isinstance(value, float | np.floating):
         return repr(float(value))
@@ -201,11 +253,16 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def version_changes(before: dict[str, str]) -> list[str]:
+    """'name old -> new' for each package whose version differs from run.json's `before`."""
+    now = _versions()
+    return [f"{k} {before[k]} -> {now.get(k)}" for k in sorted(before) if before[k] != now.get(k)]
+
+
 def _warn_other_versions(out_dir: Path, before: dict[str, str]) -> None:
     """Tell the user when a resumed folder was made with other package versions: outcomes depend
     on them (a mujoco minor release flips ~1% of the trials), so the table would mix two."""
-    now = _versions()
-    changed = [f"{k} {before[k]} -> {now[k]}" for k in sorted(before) if before[k] != now.get(k)]
+    changed = version_changes(before)
     if changed:
         print(
             f"bench: warning: {out_dir} was made with other versions ({', '.join(changed)}); "
@@ -303,7 +360,7 @@ def _job_rows(job: Job, config: RunConfig, out_dir: Path) -> Iterator[dict[str, 
         built = build_object(spec, config.cache_dir, config.world.build)
         methods = [resolve_method(specs[n]) for n in names]
         artefacts = out_dir if config.save_artifacts else None
-        runner = TrialRunner(built, methods, config.world, artefacts)
+        runner = TrialRunner(built, methods, config.world, artefacts, config.videos)
     except Exception as exc:  # recorded per trial, the run goes on
         message = f"{type(exc).__name__}: {exc}"
         for pose, name in job.trials():
@@ -427,6 +484,10 @@ def run_benchmark(
     methods = [resolve_method(s) for s in config.methods]
     for method in methods:
         method.check_artefacts()
+    if config.videos is not None:
+        from benchmark.video import check_video_path
+
+        check_video_path(Path("trial.mp4"))  # the encoder is there before any trial runs
     specs = resolve_objects(config.objects, config.ycb_root, config.objects_dir)
     # Build missing hulls here, once, with a progress bar: workers then only load the cache.
     from assets.ycb.build import build_objects
@@ -462,9 +523,13 @@ def _run_locked(
     if previous:
         _check_compatible(previous, fingerprint, hashes)
         _warn_other_versions(out_dir, previous.get("versions", {}))
-    log = TrialLog(out_dir / TRIALS_CSV)
     poses = range(config.trials)
     wanted = {(o, p, config.seed, m) for o in object_ids for p in poses for m in names}
+    if config.retry_errors:
+        retried = drop_trials(out_dir / TRIALS_CSV, error_trials(out_dir / TRIALS_CSV) & wanted)
+        if progress:
+            print(f"bench run: retrying {retried} trial(s) that ended in `error`", file=sys.stderr)
+    log = TrialLog(out_dir / TRIALS_CSV)
     ray, workers = None, config.workers
     if config.backend == "ray":
         from benchmark.ray_backend import cluster_cpus, connect
@@ -541,8 +606,9 @@ def _run_locked(
         from benchmark.report import write_report
         from benchmark.timing import write_timing
 
-        summary = write_report(out_dir, trials, names, labels)
+        # timing.md first: report.html shows it.
         write_timing(out_dir, trials, names, wall, worker_s, workers)
+        summary = write_report(out_dir, trials, names, labels)
     meta.update(status="complete" if missing == 0 else "incomplete", wall_s=wall)
     meta.update(worker_s=worker_s, workers_crashed=crashed)
     write_json(run_json, meta)

@@ -9,13 +9,14 @@ MjData, warm-start included, which continues bit-identically).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import mujoco
 import numpy as np
@@ -31,6 +32,13 @@ from completion.metrics import ACCURACY_FIELDS, surface_accuracy
 from completion.visibility import DepthView
 from grasping.detector import DetectionDiagnostics, Detector, SeenAwareDetector
 from grasping.grasp import Grasp
+
+if TYPE_CHECKING:  # the video module (and its renderer) is loaded only by runs that film
+    from benchmark.video import TrialFilm, TrialVideo, VideoConfig
+
+# `bench run --videos`: which trials get a video in their artefact folder.
+VideoChoice = Literal["all", "failures"]
+VIDEO_CHOICES: tuple[str, ...] = ("all", "failures")
 
 # The paper keeps GPD's top V = 5 grasps and executes the best feasible one.
 TOP_K = 5
@@ -260,17 +268,47 @@ class TrialRunner:
         methods: Sequence[Method],
         world_config: WorldConfig | None = None,
         run_dir: Path | None = None,
+        videos: VideoChoice | None = None,
+        video_config: VideoConfig | None = None,
     ) -> None:
-        """run_dir: where per-trial artefacts go (run_dir/trials/...); None = none saved."""
+        """run_dir: where per-trial artefacts go (run_dir/trials/...); None = none saved.
+        videos: with run_dir, film every trial ("all") or keep the failures' videos only
+        ("failures") as <method>.mp4 beside the artefacts; None = no renderer is ever made."""
+        if videos is not None and videos not in VIDEO_CHOICES:
+            raise ValueError(f"videos must be one of {VIDEO_CHOICES} or None, got {videos!r}")
         self.spec = built.spec
         self.world = World(built, world_config)
         self.executor = GraspExecutor(self.world.scene)
         self.methods = {m.name: m for m in methods}
         self.detectors = {m.name: m.detector_factory() for m in methods}
         self.run_dir = run_dir
+        self.videos = videos if run_dir is not None else None
+        self.video_config = video_config
+        self._film: TrialFilm | None = None
 
     def close(self) -> None:
+        if self._film is not None:
+            self._film.close()
         self.world.close()
+
+    def film(self) -> TrialFilm:
+        """The video renderers of this World, made on first use."""
+        if self._film is None:
+            from benchmark.video import TrialFilm
+
+            self._film = TrialFilm(
+                self.world.scene.model, self.world.camera.camera_id, self.video_config
+            )
+        return self._film
+
+    @contextlib.contextmanager
+    def filming(self, prepared: Prepared, name: str, path: Path) -> Iterator[TrialVideo]:
+        """A TrialVideo of method `name` at the prepared pose into path (run_method's recorder)."""
+        lookat = prepared.snapshot.pose
+        target = np.array([lookat.x_m - 0.08, lookat.y_m, 0.16])  # the object and the arm over it
+        title = f"{self.spec.name} pose {prepared.pose_index} {name}"
+        with self.film().recording(path, target, title) as video:
+            yield video
 
     def prepare(self, pose_index: int, seed: int) -> Prepared:
         """Reset, settle, observe and segment pose `pose_index`; keep the settled state."""
@@ -294,12 +332,30 @@ class TrialRunner:
             return
         for name in methods:
             try:
-                yield self.run_method(prepared, name)
+                yield (
+                    self._run_filmed(prepared, name)
+                    if self.videos
+                    else self.run_method(prepared, name)
+                )
             except Exception as exc:  # recorded, and the run goes on
                 yield self._row(pose_index, seed, name, reason="error", message=_error_message(exc))
 
-    def run_method(self, prepared: Prepared, name: str) -> dict[str, Any]:
-        """One trial of method `name` from the prepared (settled) state."""
+    def _run_filmed(self, prepared: Prepared, name: str) -> dict[str, Any]:
+        """run_method with a video into the trial's artefact folder (kept per self.videos)."""
+        assert self.run_dir is not None
+        out = artifact_dir(self.run_dir, self.spec.id, prepared.pose_index)
+        path = out / f"{safe_name(name)}.mp4"
+        with self.filming(prepared, name, path) as video:
+            row = self.run_method(prepared, name, video)
+        if self.videos == "failures" and row["success"]:
+            path.unlink(missing_ok=True)
+        return row
+
+    def run_method(
+        self, prepared: Prepared, name: str, video: TrialVideo | None = None
+    ) -> dict[str, Any]:
+        """One trial of method `name` from the prepared (settled) state; `video` (a TrialVideo
+        of self.filming) watches it without changing it."""
         scene = self.world.scene
         mujoco.mj_copyData(scene.data, scene.model, prepared.state)
         snap, method, detector = prepared.snapshot, self.methods[name], self.detectors[name]
@@ -321,8 +377,10 @@ class TrialRunner:
         if predicted is not None:
             truth = context.ground_truth(ACCURACY_SURFACE_POINTS, "visual")
             accuracy = surface_accuracy(predicted, partial, truth).columns()
+        if video is not None:
+            video.detected(scene.data, grasps, snap.observation.depth_m)
         t2 = time.perf_counter()
-        result = self.executor.execute(grasps)
+        result = self.executor.execute(grasps, video)
         t3 = time.perf_counter()
 
         timings = {
@@ -349,6 +407,8 @@ class TrialRunner:
             **accuracy,
             "message": _one_line(message),
         }
+        if video is not None:
+            video.finish(scene.data, row)
         if self.run_dir is not None:
             self._save_method(prepared, name, grasps, result, predicted, row)
         return row

@@ -49,3 +49,35 @@ def start_run_and_wait_for_a_row(cmd: list[str], cwd: Path, csv_path: Path, time
             break
         time.sleep(0.05)
     return proc
+
+
+class _NoGraspDetector:
+    """A plug-in detector that never finds a grasp: its trial ends `infeasible` right after
+    detection (a failure whose video is cheap: no execution)."""
+
+    no_grasp_reason = "this plug-in never finds a grasp"
+
+    def __call__(self, points_world, camera_pos_world):
+        return []
+
+
+def no_grasp_method():
+    from benchmark.methods import Method
+
+    return Method("ignored", _NoGraspDetector)
+
+
+FILMED_METHODS = ("gpd", "nograsp=conftest:no_grasp_method")
+
+
+@pytest.fixture(scope="session")
+def filmed_run(tmp_path_factory) -> Path:
+    """`bench run --videos all` of jello pose 0 with gpd (a success) and the no-grasp plug-in
+    (a failure), in this process: real physics and rendering, artefacts and videos saved."""
+    from benchmark.runner import RunConfig, run_benchmark
+
+    out = tmp_path_factory.mktemp("filmed")
+    config = RunConfig(objects="jello", trials=1, methods=FILMED_METHODS, workers=0, videos="all")
+    outcome = run_benchmark(out, config, progress=False)
+    assert outcome.n_run == 2 and outcome.n_missing == 0
+    return out

@@ -1,0 +1,111 @@
+"""Trial videos (`bench run --videos`, `bench replay`): real physics and Mesa rendering. Filming
+must not change a trial, the default video is 640x480 at 30 frames per simulated second and
+under 1 MB, and a replay reproduces its trial's row or says where it differs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from conftest import FILMED_METHODS
+from PIL import Image
+
+from benchmark.cli import main
+from benchmark.runner import RunConfig, read_trials, run_benchmark
+from benchmark.trial import TIMING_COLUMNS, artifact_dir
+
+KEY = ["object_id", "pose_index", "seed", "method"]
+JELLO = "009_gelatin_box"
+
+
+def _stable(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.drop(columns=list(TIMING_COLUMNS)).sort_values(KEY).reset_index(drop=True)
+
+
+def _copy_run(run: Path, to: Path) -> Path:
+    to.mkdir()
+    for name in ("run.json", "trials.csv"):
+        shutil.copy(run / name, to / name)
+    return to
+
+
+def test_filming_changes_no_trial(filmed_run: Path, tmp_path: Path) -> None:
+    config = RunConfig(objects="jello", trials=1, methods=FILMED_METHODS, workers=0)
+    run_benchmark(tmp_path, config, progress=False)
+    filmed, plain = read_trials(filmed_run / "trials.csv"), read_trials(tmp_path / "trials.csv")
+    assert set(filmed["reason"]) == {"", "infeasible"}  # one success, one failure
+    pd.testing.assert_frame_equal(_stable(filmed), _stable(plain))
+
+
+def test_default_video_is_640x480_at_30_fps_and_under_1_mb(filmed_run: Path) -> None:
+    import imageio_ffmpeg
+
+    video = artifact_dir(filmed_run, JELLO, 0) / "gpd.mp4"
+    assert 10_000 < video.stat().st_size <= 1_000_000
+    frames = imageio_ffmpeg.read_frames(str(video))
+    meta = next(frames)
+    assert tuple(meta["size"]) == (640, 480) and meta["fps"] == 30
+    images = [np.frombuffer(f, np.uint8).reshape(480, 640, 3) for f in frames]
+    # The stills (observe, detect, outcome: 1.5 s each) and ~8 s of simulated execution.
+    assert len(images) > 3 * 45 + 8 * 30
+    assert images[60].std() > 10  # a rendered scene, not a blank frame
+    # The failing trial's video: the stills only (nothing executed).
+    assert (artifact_dir(filmed_run, JELLO, 0) / "nograsp.mp4").stat().st_size > 1000
+
+
+def test_videos_failures_keeps_only_the_failures(tmp_path: Path) -> None:
+    config = RunConfig(
+        objects="jello", trials=1, methods=FILMED_METHODS, workers=0, videos="failures"
+    )
+    run_benchmark(tmp_path, config, progress=False)
+    pose_dir = artifact_dir(tmp_path, JELLO, 0)
+    assert (pose_dir / "nograsp.mp4").is_file() and not (pose_dir / "gpd.mp4").exists()
+
+
+def test_replay_reproduces_the_trial_into_a_gif(filmed_run: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "trial.gif"
+    args = ["replay", "--run", str(filmed_run), "--object", "jello", "--pose", "0"]
+    assert (
+        main([*args, "--method", "gpd", "--out", str(out), "--size", "160x120", "--fps", "5"]) == 0
+    )
+    assert "replayed outcome equals trials.csv: success" in capsys.readouterr().out
+    with Image.open(out) as gif:
+        # ~8 s of execution at 5 frames per simulated second (Pillow merges repeated stills).
+        assert gif.size == (160, 120) and gif.n_frames > 5 * 7
+
+
+def test_replay_says_where_the_row_differs(filmed_run: Path, tmp_path: Path, capsys) -> None:
+    run = _copy_run(filmed_run, tmp_path / "run")
+    trials = (run / "trials.csv").read_text().replace(",infeasible,", ",missed,")
+    (run / "trials.csv").write_text(trials)
+    args = ["replay", "--run", str(run), "--object", "jello", "--pose", "0", "--method"]
+    assert main([*args, "nograsp", "--out", str(tmp_path / "t.webp")]) == 1
+    assert "reason: 'missed' -> 'infeasible'" in capsys.readouterr().err
+    assert Image.open(tmp_path / "t.webp").n_frames > 1
+
+
+def test_replay_refuses_a_run_of_other_versions(filmed_run: Path, tmp_path: Path, capsys) -> None:
+    run = _copy_run(filmed_run, tmp_path / "run")
+    meta = json.loads((run / "run.json").read_text())
+    meta["versions"]["mujoco"] = "0.1.0"
+    (run / "run.json").write_text(json.dumps(meta))
+    args = ["replay", "--run", str(run), "--object", "jello", "--pose", "0", "--method", "gpd"]
+    assert main([*args, "--out", str(tmp_path / "t.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert "other versions (mujoco 0.1.0 -> " in err and err.count("\n") == 1
+    assert not (tmp_path / "t.mp4").exists()
+
+
+def test_replay_bad_input_is_one_line(filmed_run: Path, tmp_path: Path, capsys) -> None:
+    args = ["replay", "--run", str(filmed_run), "--object", "jello", "--pose"]
+    for extra, says in [
+        (["0", "--method", "gpd", "--out", str(tmp_path / "t.avi")], "ending in .mp4"),
+        (["0", "--method", "nope", "--out", str(tmp_path / "t.mp4")], "no method 'nope'"),
+        (["7", "--method", "gpd", "--out", str(tmp_path / "t.mp4")], "has no trial"),
+    ]:
+        assert main([*args, *extra]) == 2
+        err = capsys.readouterr().err
+        assert says in err and err.count("\n") == 1, err
