@@ -60,7 +60,8 @@ def write_pooled(runs: Sequence[Path], out_dir: Path, command: str) -> str:
     first line names the runs, their seeds and `command`."""
     pooled = pool_runs(runs)
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_report(out_dir, pooled.trials, pooled.methods, pooled.objects)
+    runs_by_seed = {seed: Path(run) for seed, run in zip(pooled.seeds, runs, strict=True)}
+    write_report(out_dir, pooled.trials, pooled.methods, pooled.objects, runs_by_seed)
     header = (
         f"Pooled runs {[str(r) for r in runs]} (seeds {pooled.seeds}); command: `{command}`\n\n"
     )

@@ -8,7 +8,7 @@ test, and counted in the `errors` column so they cannot hide.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -306,12 +306,20 @@ def write_report(
     trials: pd.DataFrame,
     methods: Sequence[str],
     objects: Sequence[tuple[str, str]],
+    runs: Mapping[int, Path] | None = None,
 ) -> pd.DataFrame:
-    """summary.csv, summary.md and summary.png of `trials` into out_dir; returns the summary."""
+    """summary.csv, summary.md, summary.png and report.html (benchmark.report_html: the same
+    numbers, browsable; with out_dir's timing.md when there is one) of `trials` into out_dir;
+    runs: seed -> the run folder holding that seed's artefacts (None: out_dir). Returns the
+    summary."""
+    from benchmark.report_html import write_html_report
+
     summary = summarize(trials, methods, objects)
     summary.to_csv(out_dir / "summary.csv", index=False, float_format="%.6g")
     tests = paired_tests(trials, methods)
     accuracy = accuracy_table(trials, methods, objects)
     (out_dir / "summary.md").write_text(summary_markdown(summary, tests, trials, accuracy))
     save_bar_chart(out_dir / "summary.png", summary)
+    table = table_iv(summary, with_intervals=True)
+    write_html_report(out_dir, summary, table, tests, trials, methods, objects, runs)
     return summary

@@ -23,6 +23,8 @@ def test_pooling_two_seeds_keeps_every_trial(tmp_path: Path) -> None:
     text = write_pooled([SEED0, SEED1], tmp_path, "bench pool ...")
     assert text.startswith("Pooled runs") and "McNemar" in text
     assert (tmp_path / "summary.csv").stat().st_size > 0
+    # report.html of the pooled trials (tests/test_report_html.py drives such pages in Chromium).
+    assert f"<p>{n0 + n1} trials," in (tmp_path / "report.html").read_text()
 
 
 def test_runs_that_cannot_be_pooled_are_refused(tmp_path: Path, capsys) -> None:

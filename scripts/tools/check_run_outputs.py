@@ -3,7 +3,8 @@
 Usage: python scripts/tools/check_run_outputs.py RUN_DIR [--trials N]
 Checks: trials.csv has the expected columns, one row per (object, pose, seed, method) of run.json
 (N trials per object when given, else run.json's), no `error` rows; summary.csv has an Avg row per
-method; summary.md has the Table IV header; summary.png is a PNG; run.json says "complete"; each
+method; summary.md has the Table IV header; summary.png is a PNG; report.html has the grid and
+its data; run.json says "complete"; each
 trial's artefacts (grasps .json, partial.ply, depth.png) exist and parse. Exit 1 with the list of
 problems otherwise.
 """
@@ -54,6 +55,9 @@ def problems(run: Path, trials_per_object: int | None) -> list[str]:
         found.append("summary.md lacks the Table IV header")
     if Image.open(run / "summary.png").format != "PNG":
         found.append("summary.png is not a PNG")
+    page = (run / "report.html").read_text() if (run / "report.html").is_file() else ""
+    if "id='grid'" not in page or 'id="data"' not in page:
+        found.append("report.html is missing or lacks the grid and its data")
     for o, p, _, m in sorted(expected):
         pose_dir = artifact_dir(run, o, p)
         try:
