@@ -39,8 +39,6 @@ TRIAL_FIELDS = (
     *ACCURACY_FIELDS,
     "message",
 )
-_VIDEO_SUFFIXES = (".mp4", ".webm", ".gif", ".webp")
-_IMAGE_NAMES = ("depth.png",)
 
 
 def _artefact_files(runs: Mapping[int, Path], out_dir: Path) -> dict[str, list[str]]:
@@ -145,6 +143,7 @@ text-align:left;white-space:nowrap}.scroll{overflow-x:auto;max-width:100%}
 {height:150px;vertical-align:middle}#filters label{margin-right:.8em}
 .panes{display:flex;gap:1.2em;align-items:flex-start}.panes>div{overflow:auto}
 #trial-pane{position:sticky;top:0;max-height:96vh;flex:1}
+#trials td.art{white-space:normal;min-width:200px;max-width:460px}
 """
 
 _JS = """
@@ -156,10 +155,10 @@ function media(t) {
   const files = D.files[t[ix.seed] + '/' + t[ix.object_id] + '/' + t[ix.pose_index]] || [];
   const stem = t[ix.method].replace(/[^A-Za-z0-9+\\-_.]/g, '_');
   const base = f => decodeURIComponent(f.split('/').pop());
-  let out = '';
+  let out = '', links = '';
   for (const f of files) {
     const b = base(f);
-    if (b === 'depth.png' || b === 'show_' + stem + '.png')
+    if (b === 'show_' + stem + '.png')  // `bench show`'s figure of this trial
       out += `<a href="${f}"><img src="${f}" alt="${b}"></a>`;
   }
   for (const f of files) {
@@ -168,9 +167,11 @@ function media(t) {
       out += `<video class="trial-video" controls preload="metadata" src="${f}"></video>`;
     else if (b === stem + '.gif' || b === stem + '.webp')
       out += `<img class="anim" src="${f}" alt="${b}">`;
-    else if (b === stem + '.json') out += ` <a href="${f}">${b}</a>`;
+    else if (b === stem + '.json' || b === 'depth.png' || b === 'partial.ply' ||
+             b === stem + '.predicted.ply')
+      links += ` <a href="${f}">${b}</a>`;
   }
-  return out;
+  return out + (links ? `<div class="links"><small>${links}</small></div>` : '');
 }
 const esc = s => String(s).replace(/[&<>"']/g, c => `&#${c.charCodeAt(0)};`);
 function fmt(v, d) { return v === '' ? '' : Number(v).toFixed(d); }
@@ -191,8 +192,8 @@ function render() {
     <td>${esc(t[ix.method])}</td>
     <td class="${t[ix.success] ? 'ok' : 'bad'}">${t[ix.success] ? 'success' : t[ix.reason]}</td>
     <td>${t[ix.executed_rank]}</td><td>${fmt(t[ix.grasp_score], 3)}</td>
-    ${acc.map(a => `<td>${fmt(t[ix[a]], 2)}</td>`).join('')}
-    <td>${media(t)}</td><td><small>${esc(t[ix.message])}</small></td></tr>`);
+    <td class="art">${media(t)}</td>${acc.map(a => `<td>${fmt(t[ix[a]], 2)}</td>`).join('')}
+    <td><small>${esc(t[ix.message])}</small></td></tr>`);
   document.getElementById('trial-rows').innerHTML = html.join('');
 }
 document.querySelectorAll('#grid td.cell').forEach(td => td.addEventListener('click', () => {
@@ -249,7 +250,10 @@ def report_html(
         f"{html.escape(m)}</label>"
         for m in methods
     )
-    acc_heads = "".join(f"<th>{html.escape(a)}</th>" for a in accuracy)
+    # completion_p90_mm -> "p90 mm": the completion accuracy of completion.metrics.
+    acc_heads = "".join(
+        f"<th>{html.escape(a.removeprefix('completion_').replace('_', ' '))}</th>" for a in accuracy
+    )
     timing = _markdown_html(timing_md) if timing_md else "<p>No timing report for this folder.</p>"
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
@@ -265,8 +269,11 @@ def report_html(
 <h2 id="title">Trials</h2>
 <div id="filters">reason <select id="reason"><option value="*">all</option>{reason_options}
 </select> {method_boxes} <button id="show-all">all cells</button></div>
+<p><small>Artefacts: the trial's video (<code>bench run --videos</code>), its <code>bench
+show</code> figure where one was made, and links to the saved files (depth.png is 16-bit mm).
+</small></p>
 <div class="scroll"><table id="trials"><thead><tr><th>object</th><th>pose</th><th>seed</th>
-<th>method</th><th>outcome</th><th>executed rank</th><th>score</th>{acc_heads}<th>artefacts</th>
+<th>method</th><th>outcome</th><th>executed rank</th><th>score</th><th>artefacts</th>{acc_heads}
 <th>message</th></tr></thead><tbody id="trial-rows"></tbody></table></div></div></div>
 <h2>Timing</h2>
 <div class="scroll">{timing}</div>

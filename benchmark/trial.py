@@ -296,8 +296,9 @@ class TrialRunner:
         if self._film is None:
             from benchmark.video import TrialFilm
 
+            scene = self.world.scene
             self._film = TrialFilm(
-                self.world.scene.model, self.world.camera.camera_id, self.video_config
+                scene.model, self.world.camera.camera_id, self.video_config, scene.object_body_id
             )
         return self._film
 

@@ -1,5 +1,6 @@
 """A video of one trial: the scene from a fixed camera at ~30 frames per simulated second, the wrist
-depth view inset, the top-5 grasps drawn at detection time, the phase and the outcome as a caption.
+depth image the method saw inset, the top-5 grasps drawn at detection time, the phase and the
+outcome as a caption.
 
 Recording never changes the physics: every frame is rendered from a copy of the trial's MjData
 (mujoco.Renderer.update_scene takes a non-const mjData), and the recorder only reads the state it
@@ -10,6 +11,7 @@ PyPI), GIF and WebP through Pillow.
 from __future__ import annotations
 
 import contextlib
+import copy
 import importlib.util
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -58,8 +60,8 @@ class VideoError(UserError, ValueError):
 @dataclass(frozen=True)
 class VideoConfig:
     """Frame size (px), frames per simulated second, how long the stills last (s of video), the
-    wrist inset's width as a fraction of the frame, and the encoder quality (ffmpeg CRF for MP4,
-    Pillow quality for WebP)."""
+    wrist inset's width as a fraction of the frame, the encoder quality (ffmpeg CRF for MP4,
+    Pillow quality for WebP) and the render meshes' simplification."""
 
     width: int = 640
     height: int = 480
@@ -68,6 +70,8 @@ class VideoConfig:
     inset_fraction: float = 0.3
     mp4_crf: int = 30
     webp_quality: int = 50
+    # Grid (m) of the arm's simplified render meshes (lighter_meshes); 0 = the full meshes.
+    mesh_cell_m: float = 0.004
 
     def __post_init__(self) -> None:
         if self.width < 64 or self.height < 64 or self.width % 2 or self.height % 2:
@@ -130,10 +134,17 @@ class _PillowWriter:
         self._path, self._config = path, config
         self._frames: list[Image.Image] = []
         self._gif = path.suffix.lower() == ".gif"
+        self._palette: Image.Image | None = None
 
     def add(self, frame: np.ndarray) -> None:
         image = Image.fromarray(frame)
-        self._frames.append(image.quantize(colors=128) if self._gif else image)
+        if self._gif:
+            # One palette (the first frame's) for all frames, so Pillow stores only the pixels
+            # that changed; no dithering: flat colours compress far better in GIF's LZW.
+            if self._palette is None:
+                self._palette = image.quantize(colors=128, dither=Image.Dither.NONE)
+            image = image.quantize(palette=self._palette, dither=Image.Dither.NONE)
+        self._frames.append(image)
 
     def close(self) -> None:
         if not self._frames:
@@ -160,6 +171,51 @@ def _writer(path: Path, config: VideoConfig) -> _Mp4Writer | _PillowWriter:
     )
 
 
+def lighter_meshes(
+    model: mujoco.MjModel, cell_m: float, keep_body_ids: Sequence[int] = ()
+) -> mujoco.MjModel:
+    """A copy of `model` for rendering only, whose visual (group 2) meshes are simplified by
+    vertex clustering on a `cell_m` grid (the faces of each cell's first vertex kept, in the
+    mesh's own vertex array): the Menagerie arm's 136k triangles make Mesa's software renderer
+    geometry-bound (~65 ms a frame); at 4 mm it draws ~45k (~30 ms) and looks the same at
+    640x480. Meshes of geoms on keep_body_ids (the object) are left whole. The physics model is
+    never touched."""
+    out = copy.deepcopy(model)
+    keep = set(keep_body_ids)
+    meshes = {
+        int(out.geom_dataid[g])
+        for g in range(out.ngeom)
+        if out.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+        and out.geom_group[g] == 2
+        and int(out.geom_bodyid[g]) not in keep
+    }
+    for i in sorted(meshes):
+        va, nv = out.mesh_vertadr[i], out.mesh_vertnum[i]
+        fa, nf = out.mesh_faceadr[i], out.mesh_facenum[i]
+        faces = out.mesh_face[fa : fa + nf].copy()
+        cells = np.floor(out.mesh_vert[va : va + nv] / cell_m).astype(np.int64)
+        _, first, inverse = np.unique(cells, axis=0, return_index=True, return_inverse=True)
+        merged = first[inverse.ravel()][faces]
+        merged = merged[
+            (merged[:, 0] != merged[:, 1])
+            & (merged[:, 1] != merged[:, 2])
+            & (merged[:, 0] != merged[:, 2])
+        ]
+        _, unique = np.unique(np.sort(merged, axis=1), axis=0, return_index=True)
+        merged = merged[np.sort(unique)]
+        # Each kept corner takes a normal (and texture coordinate) its vertex had.
+        for per_corner in ("mesh_facenormal", "mesh_facetexcoord"):
+            corners = getattr(out, per_corner)
+            if per_corner == "mesh_facetexcoord" and out.mesh_texcoordnum[i] == 0:
+                continue
+            of_vertex = np.zeros(nv, np.int64)
+            of_vertex[faces.ravel()] = corners[fa : fa + nf].ravel()
+            corners[fa : fa + len(merged)] = of_vertex[merged]
+        out.mesh_face[fa : fa + len(merged)] = merged
+        out.mesh_facenum[i] = len(merged)
+    return out
+
+
 def _turbo_lut() -> np.ndarray:
     import matplotlib
 
@@ -169,8 +225,8 @@ def _turbo_lut() -> np.ndarray:
 class TrialFilm:
     """The renderers of one scene (compiled once), reused for every trial filmed in it.
 
-    model: the trial's MjModel; depth_camera_id: the wrist camera; near_far_m: the depth range
-    the inset's colours span.
+    model: the trial's MjModel; depth_camera_id: the wrist camera; object_body_id: the body whose
+    meshes are drawn whole (lighter_meshes); near_far_m: the depth range the inset's colours span.
     """
 
     def __init__(
@@ -178,32 +234,29 @@ class TrialFilm:
         model: mujoco.MjModel,
         depth_camera_id: int,
         config: VideoConfig | None = None,
+        object_body_id: int | None = None,
         near_far_m: tuple[float, float] = (0.15, 0.9),
     ) -> None:
         self.model, self.config = model, config or VideoConfig()
         cfg = self.config
-        self._scene = make_renderer(model, cfg.height, cfg.width)
+        keep = () if object_body_id is None else (object_body_id,)
+        render_model = lighter_meshes(model, cfg.mesh_cell_m, keep) if cfg.mesh_cell_m else model
+        self._scene = make_renderer(render_model, cfg.height, cfg.width)
         # Shadows and reflections cost ~5x per frame on Mesa's software renderer.
         for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION):
             self._scene.scene.flags[flag] = False
         cam_w, cam_h = (int(v) for v in model.cam_resolution[depth_camera_id])
         self._inset_w = 2 * round(cfg.inset_fraction * cfg.width / 2)
         self._inset_h = 2 * round(self._inset_w * cam_h / cam_w / 2)
-        self._depth = make_renderer(model, self._inset_h, self._inset_w)
-        self._depth.enable_depth_rendering()
-        self._depth_camera = depth_camera_id
         self._copy = mujoco.MjData(model)
         self._near, self._far = near_far_m
         self._lut = _turbo_lut()
         self._font = ImageFont.load_default(size=max(10, cfg.height // 30))
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self._inset: np.ndarray | None = None
-        self._frames = 0
 
     def close(self) -> None:
         self._scene.close()
-        self._depth.close()
 
     @contextlib.contextmanager
     def recording(self, path: Path, lookat_m: np.ndarray, title: str) -> Iterator[TrialVideo]:
@@ -212,7 +265,6 @@ class TrialFilm:
         path = check_video_path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.camera.lookat[:] = lookat_m
-        self._inset, self._frames = None, 0
         self.camera.distance, self.camera.azimuth, self.camera.elevation = 1.0, 150.0, -25.0
         video = TrialVideo(self, _writer(path, self.config), title)
         try:
@@ -241,24 +293,16 @@ class TrialFilm:
         self,
         data: mujoco.MjData,
         caption: str,
+        inset_depth_m: np.ndarray,
         grasps: Sequence[Grasp] = (),
-        inset_depth_m: np.ndarray | None = None,
     ) -> np.ndarray:
-        """One composed frame (H, W, 3) uint8 of `data` (only read: rendered from a copy)."""
+        """One composed frame (H, W, 3) uint8 of `data` (only read: rendered from a copy), with
+        the depth image inset_depth_m in the top right corner."""
         mujoco.mj_copyData(self._copy, self.model, data)
         self._scene.update_scene(self._copy, camera=self.camera)
         _add_grasps(self._scene.scene, grasps)
         image = self._scene.render().copy()
-        if inset_depth_m is None:
-            # The live wrist view, refreshed every third frame: a full-scene render costs as much
-            # as the scene view on the software renderer, and the wrist moves slowly.
-            if self._inset is None or self._frames % 3 == 0:
-                self._depth.update_scene(self._copy, camera=self._depth_camera)
-                self._inset = self._depth_rgb(self._depth.render())
-            self._frames += 1
-            inset = self._inset
-        else:
-            inset = self._inset_from(inset_depth_m)
+        inset = self._inset_from(inset_depth_m)
         h, w = inset.shape[:2]
         image[4 : 4 + h + 4, -w - 8 : -4] = 255  # a white frame round the inset
         image[6 : 6 + h, -w - 6 : -6] = inset
@@ -303,24 +347,24 @@ class TrialVideo:
         self.phase = "observe"
         self.n_frames = 0
         self._next_t = 0.0
-        self._last: np.ndarray | None = None
+        self._depth_m = np.zeros((2, 2))
 
     def _add(self, frame: np.ndarray, copies: int = 1) -> None:
         for _ in range(copies):
             self.writer.add(frame)
         self.n_frames += copies
-        self._last = frame
 
     def _stills(self) -> int:
         return max(1, round(self.film.config.still_s * self.film.config.fps))
 
     def detected(self, data: mujoco.MjData, grasps: Sequence[Grasp], depth_m: np.ndarray) -> None:
-        """The stills before execution: the settled scene with the observed (noisy D430) depth,
-        then the same with the top grasps drawn."""
-        film = self.film
-        self._add(film.frame(data, f"{self.title} | observe", (), depth_m), self._stills())
+        """The stills before execution: the settled scene, then the same with the top grasps
+        drawn. depth_m: the wrist depth image the method saw (after the D430 model), the inset of
+        every frame (a live wrist render would double the cost of a frame)."""
+        film, self._depth_m = self.film, depth_m
+        self._add(film.frame(data, f"{self.title} | observe", depth_m), self._stills())
         caption = f"{self.title} | detect: top {len(grasps)} (green = best)"
-        self._add(film.frame(data, caption, grasps, depth_m), self._stills())
+        self._add(film.frame(data, caption, depth_m, grasps), self._stills())
         self._next_t = float(data.time)
 
     def snap(self, data: mujoco.MjData, label: str) -> None:
@@ -330,7 +374,8 @@ class TrialVideo:
         if data.time + 1e-9 < self._next_t:
             return
         self._next_t += 1.0 / self.film.config.fps
-        self._add(self.film.frame(data, f"{self.title} | {self.phase}  t = {data.time:.2f} s"))
+        caption = f"{self.title} | {self.phase}  t = {data.time:.2f} s"
+        self._add(self.film.frame(data, caption, self._depth_m))
 
     def finish(self, data: mujoco.MjData, row: dict[str, Any]) -> None:
         """The last frame with the trial's outcome (its row of trials.csv)."""
@@ -340,4 +385,5 @@ class TrialVideo:
             outcome = f"FAILED: {row['reason']}"
         rank = row.get("executed_rank", "")
         executed = f"executed rank {rank}" if rank != "" else "nothing executed"
-        self._add(self.film.frame(data, f"{self.title} | {outcome} ({executed})"), self._stills())
+        caption = f"{self.title} | {outcome} ({executed})"
+        self._add(self.film.frame(data, caption, self._depth_m), self._stills())

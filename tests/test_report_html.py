@@ -179,5 +179,6 @@ def test_a_trials_video_loads_its_file(browser, filmed_run: Path) -> None:
     ready, duration, width, error, source = state
     assert error is None and ready >= 1, state
     assert width == 640 and duration > 3 and source.endswith("/0/nograsp.mp4")
-    assert browser.find_elements(by.CSS_SELECTOR, "#trial-rows img[alt='depth.png']")
+    links = browser.find_elements(by.CSS_SELECTOR, "#trial-rows a")
+    assert {a.text for a in links} >= {"depth.png", "partial.ply", "nograsp.json"}
     assert not [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
