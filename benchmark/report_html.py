@@ -15,15 +15,12 @@ import json
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 from urllib.parse import quote
 
 import pandas as pd
 
 from completion.metrics import ACCURACY_FIELDS
-
-if TYPE_CHECKING:
-    from benchmark.report import PairedTest
 
 REPORT_HTML = "report.html"
 # Per trial, the columns the page shows (in this order in its data).
@@ -39,6 +36,16 @@ TRIAL_FIELDS = (
     *ACCURACY_FIELDS,
     "message",
 )
+
+
+class PairedTest(Protocol):
+    """What the page reads of a benchmark.report.PairedTest (report.py imports this module, so
+    this one names the fields instead of importing the class)."""
+
+    method: str
+    only_baseline: int
+    only_method: int
+    p_value: float
 
 
 def _artefact_files(runs: Mapping[int, Path], out_dir: Path) -> dict[str, list[str]]:
