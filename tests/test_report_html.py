@@ -83,12 +83,12 @@ def _click(browser, by, object_id: str, method: str) -> list[tuple[str, str, int
 
 
 def _listed(browser, by) -> list[tuple[str, str, int, int]]:
-    rows = browser.find_elements(by.CSS_SELECTOR, "#trial-rows tr.trial")
-    out = []
-    for r in rows:
-        d = browser.execute_script("return Object.assign({}, arguments[0].dataset)", r)
-        out.append((d["object"], d["method"], int(d["pose"]), int(d["seed"])))
-    return sorted(out)
+    """(object_id, method, pose, seed) of every listed trial row (one round trip)."""
+    rows = browser.execute_script(
+        "return [...document.querySelectorAll('#trial-rows tr.trial')].map(r => "
+        "[r.dataset.object, r.dataset.method, +r.dataset.pose, +r.dataset.seed])"
+    )
+    return sorted(tuple(r) for r in rows)
 
 
 def test_writing_report_html_of_2100_trials_takes_under_2_s(tmp_path: Path) -> None:
