@@ -61,7 +61,7 @@ class VideoError(UserError, ValueError):
 class VideoConfig:
     """Frame size (px), frames per simulated second, how long the stills last (s of video), the
     wrist inset's width as a fraction of the frame, the encoder quality (ffmpeg CRF for MP4,
-    Pillow quality for WebP) and the render meshes' simplification."""
+    Pillow quality for WebP), the render meshes' simplification and anti-aliasing."""
 
     width: int = 640
     height: int = 480
@@ -72,6 +72,8 @@ class VideoConfig:
     webp_quality: int = 50
     # Grid (m) of the arm's simplified render meshes (lighter_meshes); 0 = the full meshes.
     mesh_cell_m: float = 0.004
+    # Anti-aliasing samples of the render buffer (the model's default is 4).
+    multisamples: int = 0
 
     def __post_init__(self) -> None:
         if self.width < 64 or self.height < 64 or self.width % 2 or self.height % 2:
@@ -240,7 +242,13 @@ class TrialFilm:
         self.model, self.config = model, config or VideoConfig()
         cfg = self.config
         keep = () if object_body_id is None else (object_body_id,)
-        render_model = lighter_meshes(model, cfg.mesh_cell_m, keep) if cfg.mesh_cell_m else model
+        render_model = (
+            lighter_meshes(model, cfg.mesh_cell_m, keep)
+            if cfg.mesh_cell_m
+            else copy.deepcopy(model)
+        )
+        # Multisampling is most of a frame's cost on the software renderer (4x: ~47 -> ~17 ms).
+        render_model.vis.quality.offsamples = cfg.multisamples
         self._scene = make_renderer(render_model, cfg.height, cfg.width)
         # Shadows and reflections cost ~5x per frame on Mesa's software renderer.
         for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION):
