@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 from conftest import FILMED_METHODS
 from PIL import Image
 
@@ -109,3 +110,32 @@ def test_replay_bad_input_is_one_line(filmed_run: Path, tmp_path: Path, capsys) 
         assert main([*args, *extra]) == 2
         err = capsys.readouterr().err
         assert says in err and err.count("\n") == 1, err
+
+
+def test_the_render_model_is_a_lighter_copy_and_the_physics_model_is_untouched(ycb_root) -> None:
+    import mujoco
+
+    from benchmark.video import lighter_meshes
+    from benchmark.world import World, resolve_and_build
+
+    _, built = resolve_and_build("jello")
+    with World(built) as world:
+        model, body = world.scene.model, world.scene.object_body_id
+        before = model.mesh_facenum.copy(), model.mesh_face.copy()
+        light = lighter_meshes(model, 0.004, [body])
+        np.testing.assert_array_equal(model.mesh_facenum, before[0])
+        np.testing.assert_array_equal(model.mesh_face, before[1])
+        visual = (model.geom_type == mujoco.mjtGeom.mjGEOM_MESH) & (model.geom_group == 2)
+        on_object = model.geom_dataid[visual & (model.geom_bodyid == body)]
+        arm = np.setdiff1d(model.geom_dataid[visual], on_object)
+        assert light.mesh_facenum[arm].sum() < 0.5 * model.mesh_facenum[arm].sum()
+        np.testing.assert_array_equal(light.mesh_facenum[on_object], model.mesh_facenum[on_object])
+
+
+def test_videos_need_the_artefact_folders() -> None:
+    from benchmark.runner import RunError
+
+    with pytest.raises(RunError, match="drop --no-save-artifacts"):
+        RunConfig(objects="jello", videos="all", save_artifacts=False)
+    with pytest.raises(RunError, match="--videos must be one of all, failures"):
+        RunConfig(objects="jello", videos="some")
