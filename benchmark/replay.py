@@ -112,7 +112,9 @@ def replay_trial(
     arguments = resume_arguments(run_dir)
     config = RunConfig(**arguments, ycb_root=ycb_root, cache_dir=cache_dir)
     resolved = resolve_method(specs[method])
-    _check_compatible(meta, _fingerprint(config), {method: artefact_hashes(resolved)})
+    # The fingerprint includes what the machine decides too (the detector's bfloat16 path).
+    fix = "it cannot be replayed here: that needs the same configuration and CPU features"
+    _check_compatible(meta, _fingerprint(config), {method: artefact_hashes(resolved)}, fix)
     spec = load_catalog(ycb_root, config.objects_dir).resolve(object_name)
     recorded = _recorded_row(run_dir, (spec.id, pose_index, config.seed, method))
 

@@ -294,31 +294,35 @@ def _fingerprint(config: RunConfig) -> dict[str, Any]:
 
 
 def _check_compatible(
-    previous: dict[str, Any], fingerprint: dict[str, Any], hashes: dict[str, dict[str, str]]
+    previous: dict[str, Any],
+    fingerprint: dict[str, Any],
+    hashes: dict[str, dict[str, str]],
+    fix: str = "use a new --out folder",
 ) -> None:
     """Refuse to resume when the configuration changed, or a method's files did (hashes: method
-    name -> its artefact hashes; a method new to the folder brings its own)."""
+    name -> its artefact hashes; a method new to the folder brings its own); `fix` ends the
+    message (`bench replay` has its own)."""
     for key, value in fingerprint.items():
         if previous.get("fingerprint", {}).get(key) != value:
             raise RunError(
                 f"the run folder was made with another {key} configuration "
                 f"({previous.get('fingerprint', {}).get(key)!r} vs now {value!r}): its trials "
-                "would not be comparable; use a new --out folder"
+                f"would not be comparable; {fix}"
             )
     for name, before in previous.get("artefacts_sha256", {}).items():
         if not isinstance(before, dict):
-            raise RunError("the run folder was made by an older version: use a new --out folder")
+            raise RunError(f"the run folder was made by an older version: {fix}")
         now = hashes.get(name, {})
         for path, digest in before.items():
             if path in now and now[path] != digest:
                 raise RunError(
                     f"{path} (used by {name}) changed since the run folder was made (sha256 "
-                    f"{digest[:12]} -> {now[path][:12]}): use a new --out folder"
+                    f"{digest[:12]} -> {now[path][:12]}): {fix}"
                 )
             if now and path not in now:
                 raise RunError(
                     f"method {name} now loads {sorted(now)} instead of {path}: its trials would "
-                    "not be comparable; use a new --out folder"
+                    f"not be comparable; {fix}"
                 )
 
 

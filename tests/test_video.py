@@ -100,6 +100,20 @@ def test_replay_refuses_a_run_of_other_versions(filmed_run: Path, tmp_path: Path
     assert not (tmp_path / "t.mp4").exists()
 
 
+def test_replay_refuses_a_run_this_machine_cannot_reproduce(filmed_run, tmp_path, capsys) -> None:
+    run = _copy_run(filmed_run, tmp_path / "run")
+    meta = json.loads((run / "run.json").read_text())
+    detector = meta["fingerprint"]["detector"]
+    other = {"bfloat16": "float32", "float32": "bfloat16"}[detector["cnn_dtype_effective"]]
+    detector["cnn_dtype_effective"] = other  # as a run made on a CPU with(out) native bfloat16
+    (run / "run.json").write_text(json.dumps(meta))
+    args = ["replay", "--run", str(run), "--object", "jello", "--pose", "0", "--method", "gpd"]
+    assert main([*args, "--out", str(tmp_path / "t.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert "another detector configuration" in err and "cannot be replayed here" in err
+    assert err.count("\n") == 1
+
+
 def test_replay_bad_input_is_one_line(filmed_run: Path, tmp_path: Path, capsys) -> None:
     args = ["replay", "--run", str(filmed_run), "--object", "jello", "--pose"]
     for extra, says in [
