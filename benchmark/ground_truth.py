@@ -2,10 +2,10 @@
 are scored against.
 
 Two surfaces exist in the simulator. "visual" is the cleaned visual mesh, the shape the camera
-renders and the completion network is trained to predict. "hulls" is the union of the coacd
-collision hulls, the shape the physics touches (it departs from the mesh by up to a few cm, and
-faces buried inside other hulls are part of it): the grasp labels and the oracle grasps use it.
-"""
+renders and the completion network is trained to predict. "hulls" is the union of the collision
+hulls, the shape the physics touches (refined onto the mesh: p99 within ~3 mm of it,
+assets/ycb/BUILD_REPORT.md; faces buried inside other hulls are part of it): the hull oracle
+method samples it. The grasp classifier's labels and the oracle grasps use "visual"."""
 
 from __future__ import annotations
 

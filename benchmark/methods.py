@@ -154,13 +154,14 @@ def classifier_weights() -> Path | None:
     return DEFAULT_WEIGHTS if DEFAULT_WEIGHTS.is_file() else None
 
 
-# GPD set up for this arm on this table, with GPD's own means (README "The detector"; chosen on
-# objects outside the benchmark by scripts/experiments/detector_tuning.py, results in
-# results/detector_tuning/tuning.md, then frozen): approaches within 70 deg of forward-and-down
-# from the robot base (the far side and from below are out of the Gen3's reach), the 2F-85 body and
-# the wrist above the table, and five grasps 2 cm or 30 deg apart.
+# GPD set up for this arm on this table, with GPD's own means (README "The detector"): approaches
+# within 55 deg of forward-and-down from the robot base (the far side and from below are out of the
+# Gen3's reach), the 2F-85 body and the wrist above the table, and five grasps 2 cm or 30 deg apart.
+# Chosen on eight objects outside the benchmark at seed 7 among 0 / 55 / 70 / 85 deg, with and
+# without the body rule and the separation (scripts/experiments/detector_tuning.py,
+# results/detector_tuning/tuning.md), then frozen before the benchmark tables were run.
 ARM_APPROACH_DIRECTION = (1.0, 0.0, -1.0)
-ARM_APPROACH_THRESH_RAD = math.radians(70.0)
+ARM_APPROACH_THRESH_RAD = math.radians(55.0)
 MIN_SEPARATION_M = 0.02
 MIN_SEPARATION_RAD = math.radians(30.0)
 

@@ -350,7 +350,7 @@ def load_lenet(path: str | Path) -> LeNet:
 
 
 # The shipped classifier, trained on simulated YCB views (grasping/weights/README.md).
-DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "lenet15_ycb_sim.pt"
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "lenet15_small_ycb_sim.pt"
 
 
 def default_classifier() -> LeNet:

@@ -41,7 +41,9 @@ def test_one_view_gives_labelled_candidates_of_every_cloud(tmp_path, ycb_root):
     assert entry["kept"] == 80 and entry["positives"] == sum(
         c["kept_positive"] for c in per_cloud.values()
     )
-    assert json.loads((tmp_path / "t" / "manifest.json").read_text()) == manifest
+    assert json.loads((tmp_path / "t" / "manifest.json").read_text()) == json.loads(
+        json.dumps(manifest)
+    )
     data = load_split(tmp_path, "t")
     n = entry["kept"]
     assert data.images.shape == (n, 15, 60, 60) and data.images.dtype == np.uint8

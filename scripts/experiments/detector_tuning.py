@@ -3,9 +3,10 @@
 Every variant of the arm rules (approach cone, the robot body above the table, distinct top 5) is
 run on the partial cloud and on the true visual surface of eight YCB objects outside the
 benchmark's ten, at seed 7 (no committed table uses it), with the same trial code as `bench run`.
-The values were written down before the run; the one the benchmark uses (benchmark.methods) is
-the one named there. Writes <out>/trials.csv (via bench run), <out>/summary.md and
-<out>/tuning.md (success and `infeasible` per variant, with this command line).
+The variants were written down before the run (70 deg was the a-priori guess); the benchmark uses
+the best one on these objects (benchmark.methods: 55 deg, the body rule and the separation).
+Writes <out>/trials.csv (via bench run), <out>/summary.md and <out>/tuning.md (success and
+`infeasible` per variant, with this command line).
 
     MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb MUJOCO_GL=egl \
         python -m scripts.experiments.detector_tuning --out results/detector_tuning
@@ -49,15 +50,16 @@ _BODY = dataclasses.replace(_OFF, arm_body=_FULL.arm_body)
 _SEPARATE = dataclasses.replace(
     _BODY, min_separation_m=MIN_SEPARATION_M, min_separation_rad=MIN_SEPARATION_RAD
 )
-# name -> detector config; "approach70" is the benchmark's (benchmark.methods.detector_config)
+# name -> detector config; "approach55" is the benchmark's (benchmark.methods.detector_config)
+_AT70 = dataclasses.replace(_FULL, approach_thresh_rad=math.radians(70.0))
 VARIANTS = {
     "off": _OFF,
     "body": _BODY,
     "body_sep": _SEPARATE,
-    "approach55": dataclasses.replace(_FULL, approach_thresh_rad=math.radians(55.0)),
-    "approach70": _FULL,
+    "approach55": _FULL,
+    "approach70": _AT70,
     "approach85": dataclasses.replace(_FULL, approach_thresh_rad=math.radians(85.0)),
-    "approach70_nosep": dataclasses.replace(_FULL, min_separation_m=0.0, min_separation_rad=0.0),
+    "approach70_nosep": dataclasses.replace(_AT70, min_separation_m=0.0, min_separation_rad=0.0),
 }
 assert _FULL.approach_direction == ARM_APPROACH_DIRECTION
 
@@ -90,8 +92,10 @@ def _table(out: Path, command: str) -> str:
         f"Command: `{command}`",
         "",
         f"Objects: {OBJECTS.replace(',', ', ')}; seed {SEED}, poses 0-{POSES - 1}; every variant "
-        "on the same settled scenes. Success in % of the trials, and trials whose five grasps "
-        "all failed the IK check (`infeasible`).",
+        "on the same settled scenes, the refined collision hulls, and the LeNet shipped before "
+        "this run (GPD's widths, trained on partial views only; the new one was trained after "
+        "the values were frozen). Success in % of the trials, and trials whose five grasps all "
+        "failed the IK check (`infeasible`).",
         "",
         "| variant | partial: success | partial: infeasible | oracle: success | "
         "oracle: infeasible |",
@@ -129,7 +133,7 @@ def main() -> None:
         save_artifacts=False,
     )
     run_benchmark(args.out, config, progress=True)
-    command = shlex.join(["python", *sys.argv])
+    command = shlex.join(["python", "-m", "scripts.experiments.detector_tuning", *sys.argv[1:]])
     (args.out / "tuning.md").write_text(_table(args.out, command))
     print((args.out / "tuning.md").read_text())
 

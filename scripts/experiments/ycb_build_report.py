@@ -23,7 +23,7 @@ from pathlib import Path
 from assets.ycb.build import BuildParams, build_object
 from assets.ycb.catalog import ObjectSpec, load_catalog
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 VARIANTS: dict[str, BuildParams] = {
     "before: coacd 0.1, <= 16 hulls": BuildParams(
