@@ -494,9 +494,7 @@ def run_grasp_job(
             raise ValueError(f"grasp must be 'oracle' or a list of Grasps, got {grasp!r}")
         # The trial's own detection stream (benchmark.seeding), keyed like every other stage.
         rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
-        # The visual surface: the refined hulls follow it within ~3 mm (assets/ycb/refine.py),
-        # and unlike the hulls' faces it has no cuts buried inside the object to plan on.
-        points, normals = object_surface_points(scene, ORACLE_GRASP_POINTS, rng, "visual")
+        points, normals = object_surface_points(scene, ORACLE_GRASP_POINTS, rng, "hulls")
         grasps = oracle_grasps(points, normals, scene.config.table_top_z)
     else:
         grasps = list(grasp)

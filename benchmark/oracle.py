@@ -32,9 +32,8 @@ from grasping.grasp import Grasp
 from grasping.hand import R2F85_HAND_DEPTH_M, HandGeometry
 
 # Pad contact patch: from the fingertips back this far along the approach (m), ~ the pad length.
-# Points sampled on the visual surface (the refined hulls the fingers touch follow it) to plan on:
-# denser than the completion oracle's cloud (benchmark.methods: 6144 + 2048), which imitates a
-# network's output.
+# Points sampled on the collision hulls (what the fingers touch) to plan on: denser than the
+# completion oracle's cloud (benchmark.methods: 6144 + 2048), which imitates a network's output.
 ORACLE_GRASP_POINTS = 10_000
 _PAD_LENGTH_M = 0.035
 

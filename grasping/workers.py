@@ -31,7 +31,7 @@ def _init_worker(torch_threads: int, weights: dict[str, Any] | None) -> None:
     _keep_freed_memory()
     torch.set_num_threads(torch_threads)
     if weights is not None:
-        net = LeNet(in_channels=weights["in_channels"], image_size=weights["image_size"])
+        net = LeNet(weights["in_channels"], weights["image_size"], tuple(weights["widths"]))
         net.load_state_dict(weights["state"])
         _WORKER_CLASSIFIER = net.eval()
 
@@ -58,7 +58,12 @@ def _weights(net: LeNet | None) -> dict[str, Any] | None:
     if net is None:
         return None
     state = {k: v.detach().clone() for k, v in net.state_dict().items()}
-    return {"in_channels": net.in_channels, "image_size": net.image_size, "state": state}
+    return {
+        "in_channels": net.in_channels,
+        "image_size": net.image_size,
+        "widths": net.widths,
+        "state": state,
+    }
 
 
 class _Pool:
