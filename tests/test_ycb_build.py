@@ -176,3 +176,12 @@ def test_hulls_are_reproducible(catalog: Catalog, tmp_path: Path) -> None:
     second = build_object(spec, tmp_path / "b", QUICK)
     assert len(first.hulls) > 1
     assert [h.read_bytes() for h in first.hulls] == [h.read_bytes() for h in second.hulls]
+
+
+def test_mug_hulls_follow_the_visual_mesh_and_leave_it_open(catalog: Catalog) -> None:
+    """The fingers touch the surface the camera sees (#19): the default build's hulls are within
+    3 mm of the mug's visual mesh both ways (p99), and its inside and handle hole stay free."""
+    fidelity = build_object(catalog.resolve("mug")).meta["fidelity"]
+    assert fidelity["mesh_to_hull_p99_mm"] <= 3.0
+    assert fidelity["hull_to_mesh_p99_mm"] <= 3.0
+    assert fidelity["free_space_points"] > 100 and fidelity["free_space_filled"] == 0.0
