@@ -45,6 +45,7 @@ from assets.ycb.catalog import ObjectSpec
 from assets.ycb.decomposition import decompose_or_hull
 from assets.ycb.mesh import (
     clean_mesh,
+    hull_offsets,
     load_mesh_file,
     sample_surface,
     sample_surface_faces,
@@ -253,8 +254,7 @@ def _outer_distances(
     owner = np.repeat(np.arange(len(hulls)), [len(h.faces) for h in hulls])[face]
     buried = np.zeros(len(points), dtype=bool)
     for k, hull in enumerate(hulls):
-        offsets = points @ hull.face_normals.T - (hull.triangles[:, 0] * hull.face_normals).sum(1)
-        buried |= (owner != k) & np.all(offsets < _BURIED_M, axis=1)
+        buried |= (owner != k) & (hull_offsets(points, hull) < _BURIED_M)
     target = cKDTree(sample_surface(mesh, _FIDELITY_TARGET_POINTS, rng))
     points = points[~buried][: 2 * _FIDELITY_QUERY_POINTS]
     dist = target.query(points)[0]
@@ -274,9 +274,7 @@ def _free_space_filled(
     box = mesh.convex_hull
     lo, hi = box.bounds
     points = rng.uniform(lo, hi, (_FREE_SPACE_POINTS, 3))
-    normals = np.asarray(box.face_normals)
-    planes = (box.triangles[:, 0] * normals).sum(1)
-    points = points[np.all(points @ normals.T - planes <= 0.0, axis=1)]
+    points = points[hull_offsets(points, box) <= 0.0]
     near = cKDTree(sample_surface(mesh, _FIDELITY_TARGET_POINTS, rng)).query(points)[0]
     points = points[near > _OPENING_MARGIN_M]
     points = points[winding_numbers(mesh, points) <= 0.5]
@@ -284,8 +282,7 @@ def _free_space_filled(
         return 0.0, 0
     filled = np.zeros(len(points), dtype=bool)
     for hull in hulls:
-        hn = np.asarray(hull.face_normals)
-        filled |= np.all(points @ hn.T - (hull.triangles[:, 0] * hn).sum(1) <= 0.0, axis=1)
+        filled |= hull_offsets(points, hull) <= 0.0
     return float(filled.mean()), len(points)
 
 

@@ -106,3 +106,20 @@ def winding_numbers(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     such as 001_chips_can's, where a ray test has no answer."""
     tris = np.ascontiguousarray(mesh.triangles, dtype=np.float64)
     return _winding_kernel(np.ascontiguousarray(points, dtype=np.float64), tris)
+
+
+def hull_offsets(points: np.ndarray, hull: trimesh.Trimesh, chunk: int = 8192) -> np.ndarray:
+    """How far each point (n, 3) lies outside a convex hull: its largest face-plane offset (m;
+    <= 0 on or inside the hull). In chunks of points, to bound the (chunk, faces) temporary."""
+    normals = np.asarray(hull.face_normals)
+    planes = np.einsum("ij,ij->i", hull.triangles[:, 0], normals)
+    return (
+        np.concatenate(
+            [
+                (points[k : k + chunk] @ normals.T - planes).max(axis=1)
+                for k in range(0, len(points), chunk)
+            ]
+        )
+        if len(points)
+        else np.zeros(0)
+    )

@@ -30,7 +30,7 @@ import trimesh
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from assets.ycb.decomposition import capped_convex_hull
-from assets.ycb.mesh import sample_surface, sample_surface_faces
+from assets.ycb.mesh import hull_offsets, sample_surface, sample_surface_faces
 
 
 @dataclass(frozen=True)
@@ -84,21 +84,9 @@ def _outer_excess(
     return float(np.quantile(outer, params.quantile)) if len(outer) else 0.0
 
 
-def _hull_offsets(points: np.ndarray, hull: trimesh.Trimesh, chunk: int = 8192) -> np.ndarray:
-    """How far each point is outside the hull (its largest face-plane offset; < 0 inside)."""
-    normals = np.asarray(hull.face_normals)
-    planes = np.einsum("ij,ij->i", hull.triangles[:, 0], normals)
-    return np.concatenate(
-        [
-            (points[k : k + chunk] @ normals.T - planes).max(axis=1)
-            for k in range(0, len(points), chunk)
-        ]
-    )
-
-
 def _inside(points: np.ndarray, hull: trimesh.Trimesh, margin_m: float) -> np.ndarray:
     """Points within margin_m outside the hull's faces (or inside it)."""
-    return _hull_offsets(points, hull) <= margin_m
+    return hull_offsets(points, hull) <= margin_m
 
 
 def _solid_points(hull: trimesh.Trimesh, surface: _Surface, grid_m: float) -> np.ndarray:
@@ -169,7 +157,7 @@ def _snapped(
     """Each hull rebuilt from the mesh samples nearest to it and its own vertices inside the
     material: coacd decomposes a voxel remesh of the scan, which sits up to a voxel inside or
     outside the surface; these hulls have their vertices on the surface the camera sees."""
-    offsets = np.stack([_hull_offsets(surface.points, h) for h in hulls], axis=1)
+    offsets = np.stack([hull_offsets(surface.points, h) for h in hulls], axis=1)
     owner = np.argmin(offsets, axis=1)
     out = []
     for k, hull in enumerate(hulls):
