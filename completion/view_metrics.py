@@ -17,7 +17,7 @@ coverage of the hidden GT surface within 5 mm.
 
 Datasets: a `completion.dataset.write_shards` folder in the world frame with a views.csv (one row
 per pair, in shard order: object_id, camera position, ...), as written by
-benchmark/completion_data.py.
+benchmark/data/completion.py.
 """
 
 from __future__ import annotations

@@ -21,8 +21,8 @@ import numpy as np
 import trimesh
 
 from benchmark.methods import CompletionContext, Method, default_detector
-from benchmark.runner import RunConfig, read_trials, run_benchmark
-from benchmark.scene import SceneConfig
+from benchmark.run.runner import RunConfig, read_trials, run_benchmark
+from benchmark.sim.scene import SceneConfig
 from completion.completer import CompletionResult, validate_points
 
 PREDICTED_POINTS = 4096

@@ -62,7 +62,7 @@ class _NoGraspDetector:
 
 
 def no_grasp_method():
-    from benchmark.methods import Method
+    from benchmark.methods.registry import Method
 
     return Method("ignored", _NoGraspDetector)
 
@@ -74,7 +74,7 @@ FILMED_METHODS = ("gpd", "nograsp=conftest:no_grasp_method")
 def filmed_run(tmp_path_factory) -> Path:
     """`bench run --videos all` of jello pose 0 with gpd (a success) and the no-grasp plug-in
     (a failure), in this process: real physics and rendering, artefacts and videos saved."""
-    from benchmark.runner import RunConfig, run_benchmark
+    from benchmark.run.runner import RunConfig, run_benchmark
 
     out = tmp_path_factory.mktemp("filmed")
     config = RunConfig(objects="jello", trials=1, methods=FILMED_METHODS, workers=0, videos="all")

@@ -17,7 +17,7 @@ FORBIDDEN = {
     "completion": {"mujoco", "benchmark", "assets", "grasping", "mink", "dm_control"},
     "assets": {"benchmark", "grasping", "completion"},
 }
-NUMPY_ONLY = ("benchmark.sensor", "benchmark.segmentation")
+NUMPY_ONLY = ("benchmark.perception.sensor", "benchmark.perception.segmentation")
 
 
 def _modules() -> dict[str, Path]:

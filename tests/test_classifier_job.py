@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from benchmark.classifier_job import balanced_sample, metrics
-from benchmark.report import roc_auc
+from benchmark.data.classifier import balanced_sample, metrics
+from benchmark.report.tables import roc_auc
 from grasping.classifier import (
     LeNet,
     LeNetScorer,

@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from benchmark.cli import main
+from benchmark.cli.main import main
 from completion.completer import NetworkCompleter
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

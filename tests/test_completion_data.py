@@ -1,4 +1,4 @@
-"""Completion data from the simulator (benchmark/completion_data.py) and its evaluation
+"""Completion data from the simulator (benchmark/data/completion.py) and its evaluation
 (completion/view_metrics.py), on the real assets."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from benchmark.completion_data import (
+from benchmark.data.completion import (
     CompletionDataConfig,
     ViewSampling,
     generate,
@@ -139,8 +139,8 @@ def test_evaluate_is_finite_and_matches_a_direct_chamfer(dataset) -> None:
 def test_benchmark_viewpoints_are_the_trials_own_observation(tmp_path, ycb_root) -> None:
     from assets.ycb.build import build_object
     from assets.ycb.catalog import load_catalog
-    from benchmark.seeding import Stage, trial_rng
-    from benchmark.world import World
+    from benchmark.sim.seeding import Stage, trial_rng
+    from benchmark.sim.world import World
     from completion.completer import sample_input
 
     _generate(tmp_path, ycb_root, viewpoints="benchmark")

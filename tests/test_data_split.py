@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from benchmark.methods import COMPLETION_CHECKPOINT
-from benchmark.seeding import DATA_SEED_MIN
+from benchmark.methods.registry import COMPLETION_CHECKPOINT
+from benchmark.sim.seeding import DATA_SEED_MIN
 
 REPO = Path(__file__).resolve().parents[1]
 

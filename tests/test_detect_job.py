@@ -1,4 +1,4 @@
-"""`bench detect` and benchmark.detect_job: the benchmark's own detection, on a simulated view or
+"""`bench detect` and benchmark.run.detect: the benchmark's own detection, on a simulated view or
 on a user's cloud file."""
 
 from __future__ import annotations
@@ -10,19 +10,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmark import methods
-from benchmark.cli import main
-from benchmark.detect_job import CloudFileError, read_cloud, run_detect_job
-from benchmark.methods import (
+from benchmark.cli.main import main
+from benchmark.methods import registry as methods
+from benchmark.methods.registry import (
     ORACLE_OBSERVED,
     ORACLE_PREDICTED,
     MethodError,
     detector_config,
     resolve_method,
 )
-from benchmark.scene import SceneConfig
-from benchmark.trial import TrialRunner, artifact_dir, safe_name, snapshot_cloud
-from benchmark.world import World, resolve_and_build
+from benchmark.run.detect import CloudFileError, read_cloud, run_detect_job
+from benchmark.run.trial import TrialRunner, artifact_dir, safe_name, snapshot_cloud
+from benchmark.sim.scene import SceneConfig
+from benchmark.sim.world import World, resolve_and_build
 from grasping.detector import GPDDetector
 
 TABLE_Z = SceneConfig().table_top_z

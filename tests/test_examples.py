@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmark.methods import CompletionContext, resolve_method
-from benchmark.runner import read_trials
-from benchmark.trial import complete_and_detect
+from benchmark.methods.registry import CompletionContext, resolve_method
+from benchmark.run.runner import read_trials
+from benchmark.run.trial import complete_and_detect
 
 REPO = Path(__file__).resolve().parents[1]
 

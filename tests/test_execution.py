@@ -17,11 +17,11 @@ from assets.kinova_gen3.robot import (
     RIGHT_PADS,
     TCP_SITE,
 )
-from benchmark.execution import GraspExecutor, run_grasp_job
-from benchmark.ground_truth import object_surface_points
-from benchmark.ik import GraspIk, GraspPlan, Infeasible, flipped
-from benchmark.oracle import oracle_grasps
-from benchmark.scene import ObjectPose, Scene
+from benchmark.execution.executor import GraspExecutor, run_grasp_job
+from benchmark.execution.ik import GraspIk, GraspPlan, Infeasible, flipped
+from benchmark.execution.scripted_grasps import oracle_grasps
+from benchmark.sim.ground_truth import object_surface_points
+from benchmark.sim.scene import ObjectPose, Scene
 from grasping.grasp import Grasp
 
 BOX_HALF_M = (0.025, 0.04, 0.06)  # 5 x 8 x 12 cm

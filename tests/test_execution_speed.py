@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from assets.kinova_gen3.robot import ARM_JOINTS, GRIPPER_PREFIX, OBSERVATION_QPOS
-from benchmark.ik import GraspIk, GraspPlan, flipped, grasp_tcp_target
-from benchmark.scene import Scene
+from benchmark.execution.ik import GraspIk, GraspPlan, flipped, grasp_tcp_target
+from benchmark.sim.scene import Scene
 from grasping.grasp import Grasp
 
 TOP_DOWN = np.column_stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])

@@ -1,12 +1,12 @@
-"""benchmark/families.py: YCB families by id, and the per-family paired counts."""
+"""benchmark/report/families.py: YCB families by id, and the per-family paired counts."""
 
 from __future__ import annotations
 
 import pandas as pd
 import pytest
 
-from benchmark.families import family_markdown, family_of, family_table
-from benchmark.report import mcnemar_exact
+from benchmark.report.families import family_markdown, family_of, family_table
+from benchmark.report.tables import mcnemar_exact
 
 
 def test_families_follow_the_ycb_numbering() -> None:

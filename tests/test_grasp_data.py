@@ -1,4 +1,4 @@
-"""Simulated grasp training data (benchmark.grasp_data) and the shipped classifier."""
+"""Simulated grasp training data (benchmark.data.grasps) and the shipped classifier."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from benchmark.grasp_data import (
+from benchmark.data.grasps import (
     BENCHMARK_SOURCE_IDS,
     HELDOUT_OBJECTS,
     TRAIN_OBJECTS,

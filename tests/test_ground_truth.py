@@ -1,4 +1,4 @@
-"""The two true surfaces of an object (benchmark/ground_truth.py) on a real YCB object."""
+"""The two true surfaces of an object (benchmark/sim/ground_truth.py) on a real YCB object."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from scipy.spatial import cKDTree
 
 from assets.ycb.build import load_visual_mesh
 from assets.ycb.mesh import sample_surface
-from benchmark.ground_truth import object_surface_points
-from benchmark.world import World, resolve_and_build
+from benchmark.sim.ground_truth import object_surface_points
+from benchmark.sim.world import World, resolve_and_build
 
 
 @pytest.fixture(scope="module")

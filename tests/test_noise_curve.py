@@ -1,11 +1,11 @@
-"""The noise curve's table (benchmark/noise_curve.py) on a hand-made trials frame."""
+"""The noise curve's table (benchmark/report/noise_curve.py) on a hand-made trials frame."""
 
 from __future__ import annotations
 
 import pandas as pd
 import pytest
 
-from benchmark.noise_curve import curve_markdown, curve_table, plot_curve
+from benchmark.report.noise_curve import curve_markdown, curve_table, plot_curve
 
 
 def _trials() -> pd.DataFrame:

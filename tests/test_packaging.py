@@ -7,7 +7,7 @@ import sys
 import zipfile
 from pathlib import Path
 
-from benchmark.methods import COMPLETION_CHECKPOINT, PACKAGES_ROOT, classifier_weights
+from benchmark.methods.registry import COMPLETION_CHECKPOINT, PACKAGES_ROOT, classifier_weights
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -19,9 +19,9 @@ import pandas as pd
 import pytest
 from conftest import start_run_and_wait_for_a_row
 
-from benchmark.runner import RunConfig, read_trials, run_benchmark
-from benchmark.scheduling import Job
-from benchmark.trial import TIMING_COLUMNS
+from benchmark.run.runner import RunConfig, read_trials, run_benchmark
+from benchmark.run.scheduling import Job
+from benchmark.run.trial import TIMING_COLUMNS
 
 ray = pytest.importorskip("ray")
 
@@ -95,14 +95,14 @@ def cluster() -> str:
 
 @pytest.fixture(scope="module")
 def connected(cluster: str):
-    from benchmark.ray_backend import connect
+    from benchmark.run.ray_backend import connect
 
     yield connect(cluster)
     ray.shutdown()  # this process's connection only
 
 
 def test_a_killed_actor_costs_one_trial_and_artefacts_reach_the_driver(connected, tmp_path):
-    from benchmark.ray_backend import run_on_ray
+    from benchmark.run.ray_backend import run_on_ray
 
     methods = ("gpd", "segv", "kill", "oracle")
     jobs = [Job(o, tuple((pose, methods) for pose in range(2))) for o in ("a", "b")]
@@ -137,7 +137,7 @@ def test_ray_rows_equal_the_local_backend_s(connected, cluster, tmp_path) -> Non
 
 
 def test_resume_after_the_driver_is_killed(cluster: str, tmp_path: Path) -> None:
-    cmd = [sys.executable, "-m", "benchmark.cli", "run", "--objects", "jello", "--trials", "2"]
+    cmd = [sys.executable, "-m", "benchmark.cli.main", "run", "--objects", "jello", "--trials", "2"]
     cmd += ["--methods", "gpd,gpd+oracle", "--backend", "ray", "--address", cluster]
     cmd += ["--workers", "1", "--out"]
     cmd += [str(tmp_path), "--quiet", "--no-save-artifacts"]

@@ -8,7 +8,7 @@ import sys
 
 SCRIPT = """
 import mujoco, torch
-from benchmark.rendering import make_renderer
+from benchmark.sim.rendering import make_renderer
 model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size="1"/></worldbody></mujoco>')
 renderer = make_renderer(model, 64, 64)
 renderer.update_scene(mujoco.MjData(model))

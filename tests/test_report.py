@@ -1,4 +1,4 @@
-"""benchmark.report: the statistics against known values, and the Table IV layout."""
+"""benchmark.report.tables: the statistics against known values, and the Table IV layout."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 from scipy.stats import binomtest
 
-from benchmark.report import (
+from benchmark.report.tables import (
     mcnemar_exact,
     paired_tests,
     summarize,
@@ -93,7 +93,7 @@ def test_paired_test_pairs_by_trial_and_skips_errors() -> None:
 
 
 def test_score_auc_ranks_the_executed_grasps() -> None:
-    from benchmark.report import score_auc
+    from benchmark.report.tables import score_auc
 
     rows = [
         {"method": "m", "reason": "", "success": 1, "grasp_score": 3.0},

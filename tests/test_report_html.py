@@ -14,9 +14,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from benchmark import report
-from benchmark.report_html import write_html_report
-from benchmark.runner import read_trials
+from benchmark.report import tables as report
+from benchmark.report.html import write_html_report
+from benchmark.run.runner import read_trials
 
 REPO = Path(__file__).resolve().parents[1]
 ALL_YCB = REPO / "results" / "all_ycb"

@@ -10,9 +10,9 @@ import signal
 from dataclasses import replace
 from pathlib import Path
 
-from benchmark.methods import Method, default_detector
-from benchmark.runner import RunConfig, TrialLog, drop_trials, read_rows, run_benchmark
-from benchmark.trial import COLUMNS
+from benchmark.methods.registry import Method, default_detector
+from benchmark.run.runner import RunConfig, TrialLog, drop_trials, read_rows, run_benchmark
+from benchmark.run.trial import COLUMNS
 
 MARKER_ENV = "SIM3DSGRASP_TEST_CRASH_MARKER"
 FLAKY = f"flaky={__name__}:crash_once_method"

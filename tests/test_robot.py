@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from assets.kinova_gen3 import robot
-from benchmark.observation import camera_intrinsics
+from benchmark.sim.camera import camera_intrinsics
 
 
 @pytest.fixture(scope="module")

@@ -15,8 +15,7 @@ import pandas as pd
 import pytest
 from conftest import start_run_and_wait_for_a_row
 
-from benchmark.files import read_ply
-from benchmark.methods import (
+from benchmark.methods.registry import (
     COMPLETION_CHECKPOINT,
     Method,
     MethodError,
@@ -25,9 +24,10 @@ from benchmark.methods import (
     parse_method_specs,
     resolve_method,
 )
-from benchmark.runner import RunConfig, RunError, read_trials, run_benchmark
-from benchmark.show import show_trials
-from benchmark.trial import COLUMNS, TIMING_COLUMNS
+from benchmark.results.files import read_ply
+from benchmark.run.runner import RunConfig, RunError, read_trials, run_benchmark
+from benchmark.run.trial import COLUMNS, TIMING_COLUMNS
+from benchmark.viz.show import show_trials
 
 REPO = Path(__file__).resolve().parents[1]
 BROKEN = f"broken={__name__}:broken_method"
@@ -141,7 +141,7 @@ def test_kill_and_resume_gives_one_row_per_trial(tiny_run: Path, tmp_path: Path)
     cmd = [
         sys.executable,
         "-m",
-        "benchmark.cli",
+        "benchmark.cli.main",
         "run",
         "--objects",
         "jello",
@@ -216,7 +216,7 @@ def test_benchmark_seeds_exclude_the_data_seeds() -> None:
 
 
 def test_oracle_names_resolve_to_surfaces_and_noise() -> None:
-    from benchmark.methods import BUILTIN_METHODS, oracle_method
+    from benchmark.methods.registry import BUILTIN_METHODS, oracle_method
 
     assert {"gpd+oracle", "gpd+oracle-hulls"} <= set(BUILTIN_METHODS)
     for name, surface, noise in (
@@ -235,7 +235,7 @@ def test_oracle_names_resolve_to_surfaces_and_noise() -> None:
 def test_oracle_noise_has_the_given_sigma() -> None:
     import numpy as np
 
-    from benchmark.methods import CompletionContext, OracleCompleter
+    from benchmark.methods.registry import CompletionContext, OracleCompleter
 
     truth = np.random.default_rng(0).random((6144, 3))
     context = CompletionContext(
@@ -250,7 +250,7 @@ def test_oracle_noise_has_the_given_sigma() -> None:
 
 
 def test_a_changed_checkpoint_refuses_to_resume_its_method(tmp_path: Path) -> None:
-    from benchmark.runner import _check_compatible
+    from benchmark.run.runner import _check_compatible
 
     before = {"fingerprint": {}, "artefacts_sha256": {"m": {"a.pt": "1" * 64}}}
     _check_compatible(before, {}, {"m": {"a.pt": "1" * 64}, "new": {"b.pt": "2" * 64}})

@@ -8,10 +8,10 @@ import pytest
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import BENCHMARK_NAMES, load_catalog
-from benchmark.files import read_ply
-from benchmark.scene import Scene, SceneConfig, Workspace, object_pose
-from benchmark.scene_job import capture_scene
-from benchmark.world import World, WorldConfig
+from benchmark.results.files import read_ply
+from benchmark.sim.scene import Scene, SceneConfig, Workspace, object_pose
+from benchmark.sim.world import World, WorldConfig
+from benchmark.viz.scene_capture import capture_scene
 
 
 @pytest.fixture(scope="module")

@@ -1,18 +1,18 @@
-"""Tests for benchmark.segmentation on synthetic numpy scenes with known point labels."""
+"""Tests for benchmark.perception.segmentation on synthetic numpy scenes with known point labels."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from benchmark.segmentation import (
+from benchmark.perception.segmentation import (
     SegmentationConfig,
     mask_from_indices,
     mask_iou,
     segment_object,
     statistical_outlier_mask,
 )
-from benchmark.sensor import CameraIntrinsics, PointCloud, depth_to_cloud
+from benchmark.perception.sensor import CameraIntrinsics, PointCloud, depth_to_cloud
 
 CFG = SegmentationConfig(table_top_z=0.0, workspace_center_xy=(0.55, 0.0))
 CAMERA = np.array([0.15, 0.0, 0.5])

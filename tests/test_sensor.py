@@ -1,4 +1,5 @@
-"""Tests for benchmark.sensor: intrinsics, the D430 noise model, depth <-> points conventions."""
+"""Tests for benchmark.perception.sensor: intrinsics, the D430 noise model, depth <-> points
+conventions."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from benchmark.sensor import (
+from benchmark.perception.sensor import (
     CameraIntrinsics,
     D430Config,
     apply_d430_noise,

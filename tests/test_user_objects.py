@@ -15,8 +15,8 @@ from assets.paths import OBJECTS_DIR_ENV
 from assets.ycb.build import cache_key
 from assets.ycb.catalog import Catalog, UnknownObjectError, load_catalog
 from assets.ycb.user_table import UserTableError
-from benchmark.cli import main
-from benchmark.runner import read_trials
+from benchmark.cli.main import main
+from benchmark.run.runner import read_trials
 
 TABLE = """name,mesh,mass_kg,friction,note
 small_can,meshes/small_can.stl,0.21,0.8,weighed

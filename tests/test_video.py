@@ -14,9 +14,9 @@ import pytest
 from conftest import FILMED_METHODS
 from PIL import Image
 
-from benchmark.cli import main
-from benchmark.runner import RunConfig, read_trials, run_benchmark
-from benchmark.trial import TIMING_COLUMNS, artifact_dir
+from benchmark.cli.main import main
+from benchmark.run.runner import RunConfig, read_trials, run_benchmark
+from benchmark.run.trial import TIMING_COLUMNS, artifact_dir
 
 KEY = ["object_id", "pose_index", "seed", "method"]
 JELLO = "009_gelatin_box"
@@ -129,8 +129,8 @@ def test_replay_bad_input_is_one_line(filmed_run: Path, tmp_path: Path, capsys) 
 def test_the_render_model_is_a_lighter_copy_and_the_physics_model_is_untouched(ycb_root) -> None:
     import mujoco
 
-    from benchmark.video import lighter_meshes
-    from benchmark.world import World, resolve_and_build
+    from benchmark.sim.world import World, resolve_and_build
+    from benchmark.viz.video import lighter_meshes
 
     _, built = resolve_and_build("jello")
     with World(built) as world:
@@ -147,7 +147,7 @@ def test_the_render_model_is_a_lighter_copy_and_the_physics_model_is_untouched(y
 
 
 def test_videos_need_the_artefact_folders() -> None:
-    from benchmark.runner import RunError
+    from benchmark.run.runner import RunError
 
     with pytest.raises(RunError, match="drop --no-save-artifacts"):
         RunConfig(objects="jello", videos="all", save_artifacts=False)

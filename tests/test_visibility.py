@@ -62,7 +62,7 @@ def test_a_real_view_does_not_carve_its_own_cloud(ycb_root) -> None:
     same points moved 3 cm toward the camera are all in seen free space."""
     from assets.ycb.build import build_object
     from assets.ycb.catalog import load_catalog
-    from benchmark.world import World
+    from benchmark.sim.world import World
 
     with World(build_object(load_catalog(ycb_root).resolve("mug"))) as world:
         snap = world.snapshot(0, seed=0)

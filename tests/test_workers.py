@@ -1,4 +1,5 @@
-"""The worker pool of `bench run` (benchmark.workers) with trials that are plain functions: a
+"""The worker pool of `bench run` (benchmark.run.local_workers) with trials that are plain
+functions: a
 trial that kills its process costs exactly that trial, the rest of the run finishes, and workers
 that cannot start stop the run with a message instead of looping."""
 
@@ -9,8 +10,8 @@ import signal
 
 import pytest
 
-from benchmark.scheduling import Job, WorkerStartupError
-from benchmark.workers import describe_exit, run_in_workers
+from benchmark.run.local_workers import describe_exit, run_in_workers
+from benchmark.run.scheduling import Job, WorkerStartupError
 
 DEADLY = {(0, "segv"): signal.SIGSEGV, (1, "kill"): signal.SIGKILL}
 

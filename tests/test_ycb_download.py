@@ -134,7 +134,7 @@ def test_bench_scene_on_a_fresh_machine_fetches_what_it_needs(
     server: Server, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The README's run path with an empty YCB folder: the object is downloaded, then used."""
-    from benchmark.cli import main
+    from benchmark.cli.main import main
 
     root = tmp_path / "ycb"
     monkeypatch.setenv("YCB_ROOT", str(root))

@@ -6,7 +6,7 @@ The run (every YCB object the catalogue builds, 10 poses, seed 0; wall time in i
         --no-save-artifacts --out results/all_ycb
 
 then `python scripts/experiments/all_ycb.py --run results/all_ycb` writes families.md (success
-per YCB family and method, paired against gpd: benchmark/families.py).
+per YCB family and method, paired against gpd: benchmark/report/families.py).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import argparse
 import json
 from pathlib import Path
 
-from benchmark.families import family_markdown, family_table
-from benchmark.runner import read_trials
+from benchmark.report.families import family_markdown, family_table
+from benchmark.run.runner import read_trials
 
 
 def main() -> None:

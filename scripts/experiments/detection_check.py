@@ -23,7 +23,7 @@ import os
 import sys
 from pathlib import Path
 
-from benchmark.threads import limit_threads
+from benchmark.run.threads import limit_threads
 
 
 def _parse() -> argparse.Namespace:
@@ -46,8 +46,8 @@ def main() -> None:
     import torch
 
     from assets.ycb.build import build_object
-    from benchmark.methods import detector_config
-    from benchmark.world import World, WorldConfig, resolve_objects
+    from benchmark.methods.registry import detector_config
+    from benchmark.sim.world import World, WorldConfig, resolve_objects
     from grasping.detector import detect
 
     torch.set_num_threads(args.threads)

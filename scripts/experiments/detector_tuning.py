@@ -4,7 +4,8 @@ Every variant of the arm rules (approach cone, the robot body above the table, d
 run on the partial cloud and on the true visual surface of eight YCB objects outside the
 benchmark's ten, at seed 7 (no committed table uses it), with the same trial code as `bench run`.
 The variants were written down before the run (70 deg was the a-priori guess); the benchmark uses
-the best one on these objects (benchmark.methods: 55 deg, the body rule and the separation).
+the best one on these objects (benchmark.methods.registry: 55 deg, the body rule and the
+separation).
 Writes <out>/trials.csv (via bench run), <out>/summary.md and <out>/tuning.md (success and
 `infeasible` per variant, with this command line).
 
@@ -22,7 +23,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from benchmark.methods import (
+from benchmark.methods.registry import (
     ARM_APPROACH_DIRECTION,
     MIN_SEPARATION_M,
     MIN_SEPARATION_RAD,
@@ -31,7 +32,7 @@ from benchmark.methods import (
     classifier_weights,
     detector_config,
 )
-from benchmark.runner import RunConfig, read_trials, run_benchmark
+from benchmark.run.runner import RunConfig, read_trials, run_benchmark
 from grasping.detector import GPDDetector
 
 # Non-benchmark YCB objects of different shapes (boxes, cans, a bottle, a cup, a clamp, a ball).
@@ -50,7 +51,8 @@ _BODY = dataclasses.replace(_OFF, arm_body=_FULL.arm_body)
 _SEPARATE = dataclasses.replace(
     _BODY, min_separation_m=MIN_SEPARATION_M, min_separation_rad=MIN_SEPARATION_RAD
 )
-# name -> detector config; "approach55" is the benchmark's (benchmark.methods.detector_config)
+# name -> detector config; "approach55" is the benchmark's
+# (benchmark.methods.registry.detector_config)
 _AT70 = dataclasses.replace(_FULL, approach_thresh_rad=math.radians(70.0))
 VARIANTS = {
     "off": _OFF,

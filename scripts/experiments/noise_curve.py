@@ -1,4 +1,5 @@
-"""Grasp success vs completion error (benchmark/noise_curve.py) from finished `bench run` folders.
+"""Grasp success vs completion error (benchmark/report/noise_curve.py) from finished `bench run`
+folders.
 
 Usage (the runs hold gpd, gpd+oracle, gpd+oracle@{1,2,3,4,6}mm and the completion methods):
 
@@ -20,8 +21,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from benchmark.noise_curve import curve_markdown, curve_table, plot_curve
-from benchmark.runner import read_trials
+from benchmark.report.noise_curve import curve_markdown, curve_table, plot_curve
+from benchmark.run.runner import read_trials
 
 
 def main() -> None:

@@ -1,7 +1,8 @@
 """Physics sanity suite: the oracle grasp (full object geometry) on every benchmark object and pose.
 
 For each object and pose the object is dropped and settled, the oracle ranks grasps on its
-complete collision shape, and the executor runs the first feasible one (benchmark.execution).
+complete collision shape, and the executor runs the first feasible one
+(benchmark.execution.executor).
 Writes <out>.csv (one row per trial) and <out>.md (object x pose table, with this command line).
 
     OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb MUJOCO_GL=egl \
@@ -22,7 +23,7 @@ from tqdm import tqdm
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.execution import SUCCESS_CRITERION, run_grasp_job
+from benchmark.execution.executor import SUCCESS_CRITERION, run_grasp_job
 
 COLUMNS = (
     "object",

@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from benchmark.figures import render_overview, save_perception_figure
-from benchmark.files import write_rgb_png
-from benchmark.world import World, resolve_and_build
+from benchmark.results.files import write_rgb_png
+from benchmark.sim.world import World, resolve_and_build
+from benchmark.viz.perception_figure import render_overview, save_perception_figure
 
 
 def main() -> None:

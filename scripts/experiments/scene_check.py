@@ -15,8 +15,8 @@ import pandas as pd
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.files import markdown_table
-from benchmark.world import World, WorldConfig
+from benchmark.results.files import markdown_table
+from benchmark.sim.world import World, WorldConfig
 
 MIN_POINTS = 500
 MIN_IOU = 0.9

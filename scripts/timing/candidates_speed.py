@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmark.threads import limit_threads
+from benchmark.run.threads import limit_threads
 
 # A fresh process: import, then time the first and the second search on a synthetic cloud.
 _FIRST_CALL = """
@@ -84,7 +84,7 @@ def main() -> None:
 
     import grasping.candidates as new_candidates
     import grasping.detector as new_detector
-    from benchmark.methods import detector_config
+    from benchmark.methods.registry import detector_config
 
     cold, warm = _first_call_overheads()
     cfg = dataclasses.replace(detector_config(), table_z=0.0)

@@ -51,7 +51,7 @@ def _median_ms(fn: Callable[[], object], runs: int) -> float:
 def _clouds(selector: str) -> dict[str, np.ndarray]:
     """object name -> segmented cloud (N, 3) world frame, pose 0, seed 0."""
     from assets.ycb.build import build_object
-    from benchmark.world import World, WorldConfig, resolve_objects
+    from benchmark.sim.world import World, WorldConfig, resolve_objects
 
     clouds = {}
     for spec in resolve_objects(selector):

@@ -5,7 +5,7 @@ Run (with MENAGERIE_ROOT, YCB_ROOT and MUJOCO_GL=egl set):
         --out results/detection_bench
 
 Clouds: for each benchmark object (--objects, default the ten) and pose 0..K-1 of --seed, the
-segmented partial cloud of benchmark.world.World.snapshot, as the benchmark sees it.
+segmented partial cloud of benchmark.sim.world.World.snapshot, as the benchmark sees it.
 Detector: the benchmark's own settings (benchmark.methods.detector_config(): the shipped trained
 LeNet, the table plane) with --samples samples and the CNN in --dtype.
 Setups "TxW": T torch threads and W worker processes (DetectorConfig.workers: the samples are
@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from benchmark.threads import limit_threads
+from benchmark.run.threads import limit_threads
 
 if TYPE_CHECKING:
     import numpy as np
@@ -82,7 +82,7 @@ def _parse() -> argparse.Namespace:
 def _clouds(selector: str, poses: int, seed: int) -> list[tuple[str, int, np.ndarray, np.ndarray]]:
     """(object name, pose, points_world (N, 3), camera_pos_world (3,)) of every non-empty cloud."""
     from assets.ycb.build import build_object
-    from benchmark.world import World, WorldConfig, resolve_objects
+    from benchmark.sim.world import World, WorldConfig, resolve_objects
 
     out = []
     for spec in resolve_objects(selector):
@@ -116,7 +116,7 @@ def main() -> None:
     import numpy as np
     import torch
 
-    from benchmark.methods import detector_config
+    from benchmark.methods.registry import detector_config
     from grasping.detector import detect
 
     base = dataclasses.replace(detector_config(), num_samples=args.samples, cnn_dtype=args.dtype)

@@ -6,7 +6,8 @@ written once, from the benchmark, into --clouds-dir):
         --objects all --poses 2 --runs 3
 
 Clouds: for each object and pose 0..--poses-1 of seed 0, the benchmark's partial cloud
-(benchmark.world.World.snapshot(...).perception.object_cloud) and, with --merged, the merged cloud
+(benchmark.sim.world.World.snapshot(...).perception.object_cloud) and, with --merged, the merged
+cloud
 of gpd+completion, as .npz (`points` (N, 3) world m, `camera` (3,) world m); an existing folder is
 reused. The detector runs in-process with torch limited to one thread, as in a `bench run` worker,
 with the benchmark's settings (DetectorConfig with the table plane z = 0, the shipped LeNet,
@@ -22,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmark.threads import limit_threads
+from benchmark.run.threads import limit_threads
 
 STAGES = ("preprocess", "candidates", "images", "scoring")
 
@@ -71,8 +72,8 @@ def _write_clouds(folder: Path, objects: str, poses: int, merged: bool) -> None:
     """The benchmark's clouds as .npz files (see the module docstring)."""
     import numpy as np
 
-    from benchmark.methods import CompletionContext, resolve_method
-    from benchmark.world import World, WorldConfig, resolve_and_build, resolve_objects
+    from benchmark.methods.registry import CompletionContext, resolve_method
+    from benchmark.sim.world import World, WorldConfig, resolve_and_build, resolve_objects
 
     folder.mkdir(parents=True, exist_ok=True)
     completer = resolve_method("gpd+completion").completer_factory if merged else None

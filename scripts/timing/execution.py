@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmark.execution import GraspExecutor
-from benchmark.scene import ObjectPose, Scene
+from benchmark.execution.executor import GraspExecutor
+from benchmark.sim.scene import ObjectPose, Scene
 from grasping.grasp import Grasp
 
 BOX_MJCF = (

@@ -5,7 +5,8 @@ detected once; then the trial's execution (IK checks of the top 5, approach, clo
 runs from the same settled state with the baseline's GraspExecutor and this checkout's, in
 alternating order, `--repeats` times. Prints per trial whether the outcome is identical (result
 fields, the executed grasp, the final MuJoCo qpos bit for bit) and the median new/old time ratio,
-then the median ratio over all runs. The baseline is benchmark/execution.py and ik.py at a git
+then the median ratio over all runs. The baseline is benchmark/execution/executor.py and ik.py at a
+git
 revision, e.g. the one before the change:
 
     OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb MUJOCO_GL=egl \\
@@ -26,7 +27,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from benchmark.threads import limit_threads
+from benchmark.run.threads import limit_threads
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -34,16 +35,16 @@ limit_threads(1)
 
 import mujoco  # noqa: E402
 
-import benchmark.execution as new_execution  # noqa: E402
+import benchmark.execution.executor as new_execution  # noqa: E402
 from assets.ycb.build import build_object  # noqa: E402
 from assets.ycb.catalog import load_catalog  # noqa: E402
-from benchmark.methods import resolve_method  # noqa: E402
-from benchmark.trial import TrialRunner, complete_and_detect, snapshot_cloud  # noqa: E402
-from benchmark.world import WorldConfig  # noqa: E402
+from benchmark.methods.registry import resolve_method  # noqa: E402
+from benchmark.run.trial import TrialRunner, complete_and_detect, snapshot_cloud  # noqa: E402
+from benchmark.sim.world import WorldConfig  # noqa: E402
 
 
 def load_baseline(folder: Path) -> ModuleType:
-    """The baseline execution module, importing the baseline ik module as benchmark.ik."""
+    """The baseline execution module, importing the baseline ik module as benchmark.execution.ik."""
 
     def load(name: str, path: Path) -> ModuleType:
         spec = importlib.util.spec_from_file_location(name, path)
@@ -54,16 +55,16 @@ def load_baseline(folder: Path) -> ModuleType:
         spec.loader.exec_module(module)
         return module
 
-    current_ik = sys.modules["benchmark.ik"]
-    sys.modules["benchmark.ik"] = load("baseline_ik", folder / "ik.py")
+    current_ik = sys.modules["benchmark.execution.ik"]
+    sys.modules["benchmark.execution.ik"] = load("baseline_ik", folder / "ik.py")
     try:
         return load("baseline_execution", folder / "execution.py")
     finally:
-        sys.modules["benchmark.ik"] = current_ik
+        sys.modules["benchmark.execution.ik"] = current_ik
 
 
 def _baseline_folder(rev: str) -> Path:
-    """benchmark/execution.py and ik.py at git revision `rev`, in a temporary folder."""
+    """benchmark/execution/executor.py and ik.py at git revision `rev`, in a temporary folder."""
     folder = Path(tempfile.mkdtemp(prefix="old_exec-"))
     for name in ("execution.py", "ik.py"):
         blob = subprocess.run(

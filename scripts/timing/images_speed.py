@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from benchmark.threads import limit_threads
+from benchmark.run.threads import limit_threads
 
 
 def _parse() -> argparse.Namespace:
@@ -77,7 +77,7 @@ def main() -> None:
     import old_grasping.images as old_images
 
     import grasping.images as new_images
-    from benchmark.methods import detector_config
+    from benchmark.methods.registry import detector_config
     from grasping import detector
     from grasping.candidates import generate_candidates
     from grasping.hand import HandGeometry

@@ -16,8 +16,8 @@ import numpy as np
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.perception import perceive
-from benchmark.world import World
+from benchmark.perception.pipeline import perceive
+from benchmark.sim.world import World
 
 STAGES = ("render_depth", "sensor_model", "cloud", "segmentation")
 

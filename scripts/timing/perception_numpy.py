@@ -15,8 +15,13 @@ import time
 
 import numpy as np
 
-from benchmark.segmentation import SegmentationConfig, mask_from_indices, mask_iou, segment_object
-from benchmark.sensor import (
+from benchmark.perception.segmentation import (
+    SegmentationConfig,
+    mask_from_indices,
+    mask_iou,
+    segment_object,
+)
+from benchmark.perception.sensor import (
     D430Config,
     PointCloud,
     apply_d430_noise,

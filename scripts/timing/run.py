@@ -20,9 +20,9 @@ import sys
 import time
 from pathlib import Path
 
-from benchmark.files import markdown_table
-from benchmark.runner import RunConfig, read_trials, run_benchmark
-from benchmark.timing import stage_table
+from benchmark.report.timing import stage_table
+from benchmark.results.files import markdown_table
+from benchmark.run.runner import RunConfig, read_trials, run_benchmark
 
 
 def main() -> None:

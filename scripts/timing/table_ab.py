@@ -29,7 +29,7 @@ RATIOS = ("t_detection_s", "t_execution_s", "t_total_s")
 
 
 def _run(tree: Path, out: Path, args: argparse.Namespace) -> float:
-    cmd = [sys.executable, "-m", "benchmark.cli", "run", "--objects", args.objects]
+    cmd = [sys.executable, "-m", "benchmark.cli.main", "run", "--objects", args.objects]
     cmd += ["--trials", str(args.trials), "--methods", args.methods, "--workers", "2"]
     cmd += ["--out", str(out), "--quiet", "--no-save-artifacts"]
     env = {**os.environ, "PYTHONPATH": str(tree)}

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from benchmark.files import read_ply
-from benchmark.scene import SceneConfig
-from benchmark.sensor import CameraIntrinsics, D430Config
+from benchmark.perception.sensor import CameraIntrinsics, D430Config
+from benchmark.results.files import read_ply
+from benchmark.sim.scene import SceneConfig
 from completion.visibility import CarveSettings, DepthView, carve_masks
 
 

@@ -19,9 +19,9 @@ from pathlib import Path
 import pandas as pd
 from PIL import Image
 
-from benchmark.files import read_ply
-from benchmark.runner import read_trials
-from benchmark.trial import COLUMNS, artifact_dir, safe_name
+from benchmark.results.files import read_ply
+from benchmark.run.runner import read_trials
+from benchmark.run.trial import COLUMNS, artifact_dir, safe_name
 
 
 def problems(run: Path, trials_per_object: int | None) -> list[str]:
@@ -31,7 +31,7 @@ def problems(run: Path, trials_per_object: int | None) -> list[str]:
         found.append(f"run.json status is {meta.get('status')!r}, not 'complete'")
     trials = read_trials(run / "trials.csv")
     if list(trials.columns) != list(COLUMNS):
-        found.append("trials.csv columns differ from benchmark.trial.COLUMNS")
+        found.append("trials.csv columns differ from benchmark.run.trial.COLUMNS")
     methods = [m["name"] for m in meta["methods"]]
     objects = [o["id"] for o in meta["objects"]]
     poses = trials_per_object or meta["trials_per_object"]

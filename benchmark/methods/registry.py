@@ -1,0 +1,440 @@
+"""Methods of `bench run`: named pipelines = an optional completer + a grasp detector.
+
+Built-in methods share ONE detector (GPDDetector with DetectorConfig's defaults; scorer "cnn"
+when the shipped classifier weights grasping.classifier.DEFAULT_WEIGHTS exist, else
+"antipodal"), so they differ only in the cloud the detector sees:
+
+- `gpd`: the partial (segmented) cloud;
+- `gpd+completion`: the 3DSGrasp network's merged cloud (completion/checkpoints/small_bench/
+  model.pt: the small network fine-tuned on views taken as the benchmark takes them);
+- `gpd+oracle`: a perfect completion, the object's true surface in its settled pose (6144 points
+  on the visual mesh, the shape the network is trained to predict, as its PM) merged with the
+  observed points (2048, its PP): the upper bound of completion;
+- `gpd+oracle@Xmm` (any X, e.g. `gpd+oracle@3mm`): the oracle's points with Gaussian noise of
+  sigma X mm per axis, the yardstick of how much completion error GPD tolerates;
+- `gpd+oracle-hulls`: the oracle on the union of the collision hulls instead (what the physics
+  touches, up to 27 mm from the visual mesh, with faces buried inside other hulls);
+- `gpd+mirror`: the geometric baseline (completion.mirror.MirrorCompleter);
+- `+aware` (`gpd+completion+aware`, `gpd+oracle+aware`, also after `@Xmm`): the same cloud, but
+  the detector is told which points the camera saw (grasping.detector.detect's `seen`): the
+  added points' normals face outward instead of towards the camera, and the grasp images'
+  occlusion comes from the observed points only (not in the paper, which ran GPD unchanged);
+- `gpd+completion+carve`: the network's completion with the predicted points that the depth image
+  shows to be empty space, or that lie below the table, removed (completion.visibility; not in
+  the paper).
+
+Plug-ins. A method spec is `NAME` (built-in or entry point) or `NAME=module:factory`; `factory()`
+returns a `Method` or a `(completer, detector)` pair (completer None = no completion). Packages can
+also register factories in the entry-point group "sim3dsgrasp.methods":
+
+    [project.entry-points."sim3dsgrasp.methods"]
+    my-method = "my_pkg.bench:make_method"
+
+A completer factory gets the trial's `CompletionContext` (camera position, seeded generator, the
+depth image, and the ground-truth surface for oracles) and returns a
+`completion.completer.Completer`.
+Your own completion checkpoint (e.g. the paper config trained on a GPU) is one line:
+
+    def make_method():  # my_pkg/bench.py; run with --methods gpd,paper=my_pkg.bench:make_method
+        return network_method("paper", "runs/paper_d/export/model.pt")
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import importlib
+import importlib.metadata
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from assets.errors import UserError
+from benchmark.methods.names import BUILTIN_METHODS
+from benchmark.sim.ground_truth import Surface
+from benchmark.sim.scene import SceneConfig
+from completion.completer import CHECKPOINTS_DIR, Completer, CompletionResult, sample_input
+from completion.visibility import CarvedCompleter, CarveSettings, DepthView
+from grasping.detector import Detector, DetectorConfig, GPDDetector
+from grasping.hand import ArmBody
+
+# The folder holding the project's packages (the checkout, or site-packages for a wheel): paths
+# in run.json are relative to it.
+PACKAGES_ROOT = Path(__file__).resolve().parents[1]
+COMPLETION_CHECKPOINT = CHECKPOINTS_DIR / "small_bench" / "model.pt"
+COMPLETION_COMMAND = (
+    "bench completion train ... --export completion/checkpoints/small_bench "
+    "(the full command is in completion/checkpoints/small_bench/README.md)"
+)
+ENTRY_POINT_GROUP = "sim3dsgrasp.methods"
+# The paper's sizes: PP = 2048 observed points, PM = 6144 predicted ones.
+ORACLE_OBSERVED = 2048
+ORACLE_PREDICTED = 6144
+
+
+class MethodError(UserError, ValueError):
+    """A method spec that cannot be resolved, or a method whose artefact is missing."""
+
+
+@dataclass(frozen=True)
+class CompletionContext:
+    """What a completer may know about a trial besides the partial cloud.
+
+    camera_pos_world: (3,) camera centre in the world frame (m).
+    rng: the trial's completion stream (benchmark.sim.seeding.Stage.COMPLETION).
+    ground_truth: (n, surface) -> (n, 3) points on the object's true surface ("visual" mesh or
+        collision "hulls", benchmark.sim.ground_truth) in its settled pose (world, m); for oracles
+        only: a real robot has no such thing.
+    view: the depth image the partial cloud came from, with its camera (for visibility checks).
+    """
+
+    camera_pos_world: np.ndarray
+    rng: np.random.Generator
+    ground_truth: Callable[[int, Surface], np.ndarray]
+    view: DepthView
+
+
+CompleterFactory = Callable[[CompletionContext], Completer]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A named pipeline: completer_factory (None: detect on the partial cloud) + detector.
+
+    detector_factory() is called once per worker process; completer_factory(context) once per
+    trial. artefacts: files the method needs -> the command that makes them (checked up front).
+    """
+
+    name: str
+    detector_factory: Callable[[], Detector]
+    completer_factory: CompleterFactory | None = None
+    description: str = ""
+    artefacts: dict[str, str] = field(default_factory=dict)
+
+    def check_artefacts(self) -> None:
+        """Raise MethodError naming each missing file and the command that makes it, or a torch
+        file (.pt) that does not load (truncated, or not a checkpoint), before any trial runs."""
+        missing = [
+            f"{path} (make it with: {cmd})"
+            for path, cmd in self.artefacts.items()
+            if not Path(path).is_file()
+        ]
+        if missing:
+            raise MethodError(f"method {self.name!r} needs missing files: " + "; ".join(missing))
+        for path, cmd in self.artefacts.items():
+            if Path(path).suffix == ".pt":
+                _check_loads(self.name, Path(path), cmd)
+
+
+def _check_loads(method: str, path: Path, command: str) -> None:
+    import torch
+
+    try:
+        torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # any failure to unpickle means the same to the user
+        raise MethodError(
+            f"method {method!r}: {path} does not load ({type(exc).__name__}: {exc}); it is "
+            f"truncated or not a checkpoint: make it again with: {command}"
+        ) from None
+
+
+# --- the shared detector ---------------------------------------------------------------------
+
+
+def classifier_weights() -> Path | None:
+    """The shipped LeNet weights (grasping.classifier.DEFAULT_WEIGHTS) if they exist, else None."""
+    from grasping.classifier import DEFAULT_WEIGHTS
+
+    return DEFAULT_WEIGHTS if DEFAULT_WEIGHTS.is_file() else None
+
+
+# GPD set up for this arm on this table, with GPD's own means (README "The detector"): approaches
+# within 55 deg of forward-and-down from the robot base (the far side and from below are out of the
+# Gen3's reach), the 2F-85 body and the wrist above the table, and five grasps 2 cm or 30 deg apart.
+# Chosen on eight objects outside the benchmark at seed 7 among 0 / 55 / 70 / 85 deg, with and
+# without the body rule and the separation (scripts/experiments/detector_tuning.py,
+# results/detector_tuning/tuning.md), then frozen before the benchmark tables were run.
+ARM_APPROACH_DIRECTION = (1.0, 0.0, -1.0)
+ARM_APPROACH_THRESH_RAD = math.radians(55.0)
+MIN_SEPARATION_M = 0.02
+MIN_SEPARATION_RAD = math.radians(30.0)
+
+
+def detector_config() -> DetectorConfig:
+    """The detector of every built-in method: GPD's defaults with scorer "cnn" (when the shipped
+    weights exist), the table plane of the world (its top is z = table_top_z, as a calibrated
+    robot knows it), and the arm rules above."""
+    return DetectorConfig(
+        scorer="cnn" if classifier_weights() is not None else "antipodal",
+        table_z=SceneConfig().table_top_z,
+        approach_direction=ARM_APPROACH_DIRECTION,
+        approach_thresh_rad=ARM_APPROACH_THRESH_RAD,
+        arm_body=ArmBody.kinova_gen3_2f85(),
+        min_separation_m=MIN_SEPARATION_M,
+        min_separation_rad=MIN_SEPARATION_RAD,
+    )
+
+
+@functools.cache
+def default_detector() -> GPDDetector:
+    """The detector of every built-in method (one per process)."""
+    from grasping.classifier import default_classifier
+
+    classifier = default_classifier() if classifier_weights() is not None else None
+    return GPDDetector(detector_config(), classifier)
+
+
+@functools.cache
+def aware_detector() -> GPDDetector:
+    """The shared detector, told which points of a completed cloud the camera saw."""
+    return dataclasses.replace(default_detector(), use_seen=True)
+
+
+# --- built-in completers ---------------------------------------------------------------------
+
+
+@functools.cache
+def _network_model(checkpoint: Path) -> Any:
+    from completion.completer import NetworkCompleter
+
+    return NetworkCompleter.from_checkpoint(checkpoint).model
+
+
+def network_completer_factory(
+    checkpoint: Path = COMPLETION_CHECKPOINT, carve: bool = False
+) -> CompleterFactory:
+    """Completer factory of a completion checkpoint (completion.training format; the model is loaded
+    once per process, the trial's seed drives resampling); carve=True adds free-space carving
+    against the trial's depth image and the table plane (completion.visibility)."""
+
+    def factory(context: CompletionContext) -> Completer:
+        from completion.completer import NetworkCompleter
+
+        model = _network_model(Path(checkpoint))
+        completer = NetworkCompleter(model, seed=int(context.rng.integers(2**31)))
+        if not carve:
+            return completer
+        settings = CarveSettings(plane_z=SceneConfig().table_top_z)
+        return CarvedCompleter(completer, context.view, settings)
+
+    return factory
+
+
+def network_method(name: str, checkpoint: str | Path, carve: bool = False) -> Method:
+    """A method running the built-in detector on the completion of your own checkpoint, e.g. the
+    paper config trained on a GPU: return it from a plug-in factory (see the module docstring)."""
+    return Method(
+        name,
+        default_detector,
+        network_completer_factory(Path(checkpoint), carve),
+        f"GPD on the completion of {checkpoint}" + (", carved" if carve else ""),
+        {str(checkpoint): "bench completion train ... --export DIR"},
+    )
+
+
+def mirror_completer(context: CompletionContext) -> Completer:
+    from completion.mirror import MirrorCompleter
+
+    return MirrorCompleter(context.camera_pos_world)
+
+
+@dataclass(frozen=True)
+class OracleCompleter:
+    """Perfect completion: true surface points (PM) merged with the observed ones (PP);
+    noise_m > 0 adds Gaussian noise of that sigma per axis to the true points (the trial's
+    completion stream draws it)."""
+
+    context: CompletionContext
+    surface: Surface = "visual"
+    noise_m: float = 0.0
+
+    def __call__(self, points_world: np.ndarray) -> CompletionResult:
+        observed = sample_input(points_world, ORACLE_OBSERVED, 16, self.context.rng)
+        truth = self.context.ground_truth(ORACLE_PREDICTED, self.surface)
+        predicted = np.asarray(truth, dtype=np.float64)
+        if self.noise_m > 0.0:
+            predicted = predicted + self.context.rng.normal(0.0, self.noise_m, predicted.shape)
+        return CompletionResult(np.concatenate([predicted, observed]), predicted, observed)
+
+
+# gpd+oracle[-hulls][@<sigma>mm]
+_ORACLE_NAME = re.compile(
+    r"^gpd\+oracle(?P<hulls>-hulls)?(?:@(?P<mm>\d+(?:\.\d+)?)mm)?(?P<aware>\+aware)?$"
+)
+
+
+def oracle_noise_mm(name: str) -> float | None:
+    """The noise sigma (mm) of a visual-surface oracle method name (0 for `gpd+oracle`), else
+    None (not an oracle, or the hull oracle)."""
+    match = _ORACLE_NAME.match(name)
+    if match is None or match["hulls"] or match["aware"]:
+        return None
+    return float(match["mm"] or 0.0)
+
+
+def oracle_method(name: str) -> Method | None:
+    """The oracle method called `name` (gpd+oracle, gpd+oracle-hulls, gpd+oracle@3mm, ...), or
+    None when `name` is not an oracle's."""
+    match = _ORACLE_NAME.match(name)
+    if match is None:
+        return None
+    surface: Surface = "hulls" if match["hulls"] else "visual"
+    noise_mm = float(match["mm"] or 0.0)
+    what = "collision hulls" if surface == "hulls" else "visual mesh"
+    noise = f", Gaussian noise sigma {noise_mm:g} mm per axis" if noise_mm else ""
+    aware = ", detector told which points were seen" if match["aware"] else ""
+    return Method(
+        name,
+        aware_detector if match["aware"] else default_detector,
+        functools.partial(OracleCompleter, surface=surface, noise_m=noise_mm / 1000.0),
+        f"GPD on the true surface ({what}{noise}) + observed points{aware}",
+    )
+
+
+def _builtin() -> dict[str, Method]:
+    """The registry; its keys are method_names.BUILTIN_METHODS, in that order (checked)."""
+    registry = {
+        "gpd": Method("gpd", default_detector, None, "GPD on the partial cloud"),
+        "gpd+completion": Method(
+            "gpd+completion",
+            default_detector,
+            network_completer_factory(),
+            "GPD on the 3DSGrasp network's merged cloud",
+            {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
+        ),
+        "gpd+completion+aware": Method(
+            "gpd+completion+aware",
+            aware_detector,
+            network_completer_factory(),
+            "GPD on the network's merged cloud, told which points the camera saw",
+            {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
+        ),
+        "gpd+oracle": oracle_method("gpd+oracle"),
+        "gpd+oracle-hulls": oracle_method("gpd+oracle-hulls"),
+        "gpd+oracle+aware": oracle_method("gpd+oracle+aware"),
+        "gpd+mirror": Method(
+            "gpd+mirror", default_detector, mirror_completer, "GPD on the mirror completion"
+        ),
+        "gpd+completion+carve": Method(
+            "gpd+completion+carve",
+            default_detector,
+            network_completer_factory(carve=True),
+            "GPD on the network's completion, carved by the depth image's free space",
+            {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
+        ),
+    }
+    if tuple(registry) != BUILTIN_METHODS:
+        raise RuntimeError("benchmark.methods.names.BUILTIN_METHODS must list the registry's keys")
+    return registry
+
+
+# --- resolving specs -------------------------------------------------------------------------
+
+_NAME = re.compile(r"^[A-Za-z0-9_.+@-]+$")
+
+
+def _load_factory(target: str, name: str) -> Callable[[], Any]:
+    module_name, sep, attr = target.partition(":")
+    if not sep or not module_name or not attr:
+        raise MethodError(f"method {name!r}: expected module:factory, got {target!r}")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise MethodError(f"method {name!r}: cannot import {module_name!r}: {exc}") from exc
+    try:
+        return getattr(module, attr)
+    except AttributeError as exc:
+        raise MethodError(f"method {name!r}: {module_name} has no {attr!r}") from exc
+
+
+def _from_factory(name: str, factory: Callable[[], Any]) -> Method:
+    if not callable(factory):
+        raise MethodError(
+            f"method {name!r}: {factory!r} is not callable: point NAME=module:factory at a "
+            "function that returns a Method or a (completer, detector) pair"
+        )
+    try:
+        made = factory()
+    except Exception as exc:
+        raise MethodError(
+            f"method {name!r}: its factory raised {type(exc).__name__}: {exc}"
+        ) from exc
+    if isinstance(made, Method):
+        return dataclasses.replace(made, name=name)
+    if isinstance(made, tuple) and len(made) == 2:
+        completer, detector = made
+        completer_factory = None if completer is None else (lambda _ctx: completer)
+        return Method(name, lambda: detector, completer_factory, f"plug-in {factory!r}")
+    raise MethodError(
+        f"method {name!r}: the factory returned {type(made).__name__}; return a "
+        "benchmark.methods.registry.Method or a (completer, detector) pair"
+    )
+
+
+def _entry_points() -> dict[str, importlib.metadata.EntryPoint]:
+    return {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def resolve_method(spec: str) -> Method:
+    """A Method from `NAME` (built-in or entry point) or `NAME=module:factory`."""
+    name, sep, target = spec.strip().partition("=")
+    name = name.strip()
+    if not _NAME.match(name):
+        raise MethodError(f"method name {name!r}: use letters, digits and _ . + - @ only")
+    if sep:
+        return _from_factory(name, _load_factory(target.strip(), name))
+    builtin = _builtin()
+    if name in builtin:
+        return builtin[name]
+    oracle = oracle_method(name)
+    if oracle is not None:
+        return oracle
+    entry_points = _entry_points()
+    if name in entry_points:
+        return _from_factory(name, entry_points[name].load())
+    known = sorted(builtin) + sorted(entry_points)
+    raise MethodError(
+        f"unknown method {name!r}; known: {', '.join(known)}, gpd+oracle@<sigma>mm, or "
+        "NAME=module:factory"
+    )
+
+
+def parse_method_specs(text: str) -> list[str]:
+    """Comma-separated specs -> list (no duplicates by name)."""
+    specs = [s.strip() for s in text.split(",") if s.strip()]
+    if not specs:
+        raise MethodError("--methods is empty: give e.g. gpd,gpd+completion")
+    names = [s.partition("=")[0].strip() for s in specs]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise MethodError(f"method(s) given twice: {', '.join(dupes)}")
+    return specs
+
+
+def method_name(spec: str) -> str:
+    return spec.partition("=")[0].strip()
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def artefact_hashes(method: Method) -> dict[str, str]:
+    """sha256 of the files `method` loads (its artefacts and the shipped classifier weights of
+    the shared detector): path (relative to the repo when inside it) -> hash."""
+    paths = [classifier_weights(), *map(Path, method.artefacts)]
+    present = [p for p in paths if p is not None and p.is_file()]
+    return {
+        str(p.relative_to(PACKAGES_ROOT) if p.is_relative_to(PACKAGES_ROOT) else p): sha256(p)
+        for p in present
+    }

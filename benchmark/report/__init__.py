@@ -1,0 +1,6 @@
+"""Reading finished runs into tables: Table IV with Wilson intervals and McNemar tests, the timing
+report, report.html, pooling several run folders, the per-family table and the noise curve.
+
+Imports pandas, scipy, `benchmark.results` and `benchmark.methods.names` only: never the
+simulator, torch or mink (tests/test_architecture.py checks it in a subprocess).
+"""

@@ -1,0 +1,91 @@
+"""Success per YCB object family: which kinds of objects a method helps or hurts.
+
+Families are the YCB object set's own categories, by id number (Calli et al. 2015): food
+(001-018), kitchen (019-034), tool (035-052), shape (053-067), task (068-077); the project's proxies
+go with the object they stand for (drill_box: tool, pitcher_with_lid: kitchen), a user's objects
+in `user`. Per family and method: successes / valid trials, and against `gpd` the paired counts
+(gpd only, method only) with the exact McNemar p, as in summary.md.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+
+import pandas as pd
+
+from benchmark.report.tables import BASELINE, mcnemar_exact
+
+FAMILIES: tuple[tuple[str, int, int], ...] = (
+    ("food", 1, 18),
+    ("kitchen", 19, 34),
+    ("tool", 35, 52),
+    ("shape", 53, 67),
+    ("task", 68, 77),
+)
+PROXY_FAMILY = {"drill_box": "tool", "pitcher_with_lid": "kitchen"}
+_ID = re.compile(r"^(\d{3})(?:-[a-z])?_")
+
+
+def family_of(object_id: str) -> str:
+    """The YCB family of an object id ('025_mug' -> 'kitchen'); 'user' when it has no YCB number."""
+    if object_id in PROXY_FAMILY:
+        return PROXY_FAMILY[object_id]
+    match = _ID.match(object_id)
+    if match is None:
+        return "user"
+    number = int(match.group(1))
+    return next((name for name, lo, hi in FAMILIES if lo <= number <= hi), "user")
+
+
+def family_table(trials: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
+    """One row per (family, method): objects, n, successes, rate, and against BASELINE the trials
+    only the baseline won, only the method won, and McNemar's p (error trials left out)."""
+    ok = trials[trials["reason"] != "error"].assign(family=lambda t: t["object_id"].map(family_of))
+    key = ["object_id", "pose_index", "seed"]
+    rows = []
+    order = [name for name, _, _ in FAMILIES] + ["user"]
+    for family in [f for f in order if f in set(ok["family"])]:
+        part = ok[ok["family"] == family]
+        base = part[part["method"] == BASELINE].set_index(key)["success"].astype(int)
+        for method in methods:
+            mine = part[part["method"] == method]
+            row = {
+                "family": family,
+                "method": method,
+                "objects": mine["object_id"].nunique(),
+                "n": len(mine),
+                "successes": int(mine["success"].astype(int).sum()),
+            }
+            row["rate"] = row["successes"] / row["n"] if row["n"] else float("nan")
+            if method != BASELINE and len(base):
+                both = pd.concat(
+                    [base.rename("b"), mine.set_index(key)["success"].astype(int).rename("m")],
+                    axis=1,
+                    join="inner",
+                )
+                b = int(((both["b"] == 1) & (both["m"] == 0)).sum())
+                c = int(((both["b"] == 0) & (both["m"] == 1)).sum())
+                row.update(only_gpd=b, only_method=c, p=mcnemar_exact(b, c))
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def family_markdown(table: pd.DataFrame, methods: Sequence[str]) -> str:
+    """A markdown table: one row per family, per method its rate (successes/n) and, for the
+    non-baseline methods, the paired wins vs gpd and p."""
+    header = ["family", "objects"] + [
+        m if m == BASELINE else f"{m} (vs gpd: -/+, p)" for m in methods
+    ]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for family, part in table.groupby("family", sort=False):
+        by = part.set_index("method")
+        cells = [family, str(int(by["objects"].max()))]
+        for m in methods:
+            r = by.loc[m]
+            cell = f"{100 * r['rate']:.0f}% ({int(r['successes'])}/{int(r['n'])})"
+            if m != BASELINE and "p" in r and pd.notna(r["p"]):
+                cell += f" {int(r['only_gpd'])}/{int(r['only_method'])}, p={r['p']:.2g}"
+            cells.append(cell)
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
