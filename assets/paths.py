@@ -7,6 +7,7 @@ that a CLI flag, a test fixture and a user's shell all use the same lookup.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 YCB_ROOT_ENV = "YCB_ROOT"
@@ -45,3 +46,14 @@ def cache_dir(override: str | os.PathLike[str] | None = None) -> Path:
         return Path(override).expanduser().resolve()
     env = os.environ.get(CACHE_ENV)
     return Path(env).expanduser().resolve() if env else DEFAULT_CACHE
+
+
+@dataclass(frozen=True)
+class DataPaths:
+    """The three folders a run reads from, as given (None = the environment's or the default:
+    ycb_root(), cache_dir(), objects_dir() above): the YCB meshes, the build cache, and the
+    user's objects.csv folder."""
+
+    ycb_root: Path | None = None
+    cache_dir: Path | None = None
+    objects_dir: Path | None = None

@@ -21,7 +21,8 @@ import numpy as np
 import trimesh
 
 from benchmark.methods import CompletionContext, Method, default_detector
-from benchmark.run.runner import RunConfig, read_trials, run_benchmark
+from benchmark.results.trials import read_trials
+from benchmark.run.runner import RunConfig, run_benchmark
 from benchmark.sim.scene import SceneConfig
 from completion.completer import CompletionResult, validate_points
 

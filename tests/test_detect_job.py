@@ -12,6 +12,7 @@ import pytest
 
 from benchmark.cli.main import main
 from benchmark.methods import registry as methods
+from benchmark.methods.pipeline import snapshot_cloud
 from benchmark.methods.registry import (
     ORACLE_OBSERVED,
     ORACLE_PREDICTED,
@@ -19,8 +20,9 @@ from benchmark.methods.registry import (
     detector_config,
     resolve_method,
 )
+from benchmark.results.run_folder import artifact_dir, safe_name
 from benchmark.run.detect import CloudFileError, read_cloud, run_detect_job
-from benchmark.run.trial import TrialRunner, artifact_dir, safe_name, snapshot_cloud
+from benchmark.run.trial import TrialRunner
 from benchmark.sim.scene import SceneConfig
 from benchmark.sim.world import World, resolve_and_build
 from grasping.detector import GPDDetector

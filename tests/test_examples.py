@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmark.methods.pipeline import complete_and_detect
 from benchmark.methods.registry import CompletionContext, resolve_method
-from benchmark.run.runner import read_trials
-from benchmark.run.trial import complete_and_detect
+from benchmark.results.trials import read_trials
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -9,7 +9,7 @@ import pytest
 
 from benchmark.cli.main import main
 from benchmark.report.pooling import PoolError, pool_runs, write_pooled
-from benchmark.run.runner import read_trials
+from benchmark.results.trials import read_trials
 
 REPO = Path(__file__).resolve().parents[1]
 SEED0, SEED1 = REPO / "results/benchmark", REPO / "results/benchmark_seed1"

@@ -19,9 +19,9 @@ import pandas as pd
 import pytest
 from conftest import start_run_and_wait_for_a_row
 
-from benchmark.run.runner import RunConfig, read_trials, run_benchmark
+from benchmark.results.trials import TIMING_COLUMNS, read_trials
+from benchmark.run.runner import RunConfig, run_benchmark
 from benchmark.run.scheduling import Job
-from benchmark.run.trial import TIMING_COLUMNS
 
 ray = pytest.importorskip("ray")
 

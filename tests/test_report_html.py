@@ -16,7 +16,7 @@ import pytest
 
 from benchmark.report import tables as report
 from benchmark.report.html import write_html_report
-from benchmark.run.runner import read_trials
+from benchmark.results.trials import read_trials
 
 REPO = Path(__file__).resolve().parents[1]
 ALL_YCB = REPO / "results" / "all_ycb"

@@ -11,8 +11,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from benchmark.methods.registry import Method, default_detector
-from benchmark.run.runner import RunConfig, TrialLog, drop_trials, read_rows, run_benchmark
-from benchmark.run.trial import COLUMNS
+from benchmark.results.trials import COLUMNS, TrialLog, drop_trials, read_rows
+from benchmark.run.runner import RunConfig, run_benchmark
 
 MARKER_ENV = "SIM3DSGRASP_TEST_CRASH_MARKER"
 FLAKY = f"flaky={__name__}:crash_once_method"

@@ -25,8 +25,9 @@ from benchmark.methods.registry import (
     resolve_method,
 )
 from benchmark.results.files import read_ply
-from benchmark.run.runner import RunConfig, RunError, read_trials, run_benchmark
-from benchmark.run.trial import COLUMNS, TIMING_COLUMNS
+from benchmark.results.run_folder import RunError
+from benchmark.results.trials import COLUMNS, TIMING_COLUMNS, read_trials
+from benchmark.run.runner import RunConfig, run_benchmark
 from benchmark.viz.show import show_trials
 
 REPO = Path(__file__).resolve().parents[1]

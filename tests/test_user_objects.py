@@ -16,7 +16,7 @@ from assets.ycb.build import cache_key
 from assets.ycb.catalog import Catalog, UnknownObjectError, load_catalog
 from assets.ycb.user_table import UserTableError
 from benchmark.cli.main import main
-from benchmark.run.runner import read_trials
+from benchmark.results.trials import read_trials
 
 TABLE = """name,mesh,mass_kg,friction,note
 small_can,meshes/small_can.stl,0.21,0.8,weighed

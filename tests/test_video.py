@@ -15,8 +15,9 @@ from conftest import FILMED_METHODS
 from PIL import Image
 
 from benchmark.cli.main import main
-from benchmark.run.runner import RunConfig, read_trials, run_benchmark
-from benchmark.run.trial import TIMING_COLUMNS, artifact_dir
+from benchmark.results.run_folder import artifact_dir
+from benchmark.results.trials import TIMING_COLUMNS, read_trials
+from benchmark.run.runner import RunConfig, run_benchmark
 
 KEY = ["object_id", "pose_index", "seed", "method"]
 JELLO = "009_gelatin_box"
@@ -147,7 +148,7 @@ def test_the_render_model_is_a_lighter_copy_and_the_physics_model_is_untouched(y
 
 
 def test_videos_need_the_artefact_folders() -> None:
-    from benchmark.run.runner import RunError
+    from benchmark.results.run_folder import RunError
 
     with pytest.raises(RunError, match="drop --no-save-artifacts"):
         RunConfig(objects="jello", videos="all", save_artifacts=False)

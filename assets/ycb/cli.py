@@ -12,16 +12,17 @@ import argparse
 import dataclasses
 
 from assets.paths import cache_dir, ycb_root
-from assets.ycb.build import BuildParams, build_objects
-from assets.ycb.catalog import load_catalog, required_ids
-from assets.ycb.download import ensure_objects
+
+# The build's modules (mujoco, trimesh, coacd) load when a command runs, not with `bench --help`.
 
 
 def run_build(args: argparse.Namespace) -> int:
     """Build hulls and MJCF for the selected objects; print one line per object."""
-    params = dataclasses.replace(
-        BuildParams(), threshold=args.threshold, max_convex_hull=args.max_convex_hull
-    )
+    from assets.ycb.build import BuildParams, build_objects
+    from assets.ycb.catalog import load_catalog
+
+    given = {"threshold": args.threshold, "max_convex_hull": args.max_convex_hull}
+    params = dataclasses.replace(BuildParams(), **{k: v for k, v in given.items() if v is not None})
     catalog = load_catalog(args.ycb_root, args.objects_dir)
     built = build_objects(catalog.select(args.objects), args.cache_dir, params, progress=True)
     for b in built:
@@ -32,6 +33,9 @@ def run_build(args: argparse.Namespace) -> int:
 
 def run_fetch(args: argparse.Namespace) -> int:
     """Download the YCB meshes that the selected objects need and that are missing."""
+    from assets.ycb.catalog import required_ids
+    from assets.ycb.download import ensure_objects
+
     root = ycb_root(args.ycb_root)
     for folder in ensure_objects(required_ids(args.objects), root, args.base_url):
         print(folder)
@@ -40,7 +44,6 @@ def run_fetch(args: argparse.Namespace) -> int:
 
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     """Add `build` and `fetch` to an argparse subparsers object (e.g. the one of `bench assets`)."""
-    defaults = BuildParams()
     build = subparsers.add_parser("build", help="build collision hulls and MJCF (cached)")
     build.add_argument("--objects", default="all", help="all | ycb | user | comma-separated names")
     build.add_argument("--ycb-root", default=None, help="YCB folder (default: $YCB_ROOT)")
@@ -50,8 +53,15 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
         help="folder with your objects.csv (default: $SIM3DSGRASP_OBJECTS_DIR)",
     )
     build.add_argument("--cache-dir", default=None, help=f"build cache (default: {cache_dir()})")
-    build.add_argument("--threshold", type=float, default=defaults.threshold, help="coacd")
-    build.add_argument("--max-convex-hull", type=int, default=defaults.max_convex_hull)
+    build.add_argument(
+        "--threshold", type=float, default=None, help="coacd (default: BuildParams.threshold)"
+    )
+    build.add_argument(
+        "--max-convex-hull",
+        type=int,
+        default=None,
+        help="hulls per object at most (default: BuildParams.max_convex_hull)",
+    )
     build.set_defaults(func=run_build)
 
     fetch = subparsers.add_parser("fetch", help="download missing YCB meshes (official server)")

@@ -59,9 +59,10 @@ from assets.paths import cache_dir
 from assets.ycb.build import BuiltObject, build_object, load_visual_mesh
 from assets.ycb.catalog import ObjectSpec, load_catalog
 from assets.ycb.mesh import sample_surface
+from benchmark.perception.observation import Observation
 from benchmark.perception.pipeline import perceive
 from benchmark.perception.sensor import apply_d430_noise
-from benchmark.sim.camera import DepthCamera, Observation
+from benchmark.sim.camera import DepthCamera
 from benchmark.sim.scene import object_pose
 from benchmark.sim.seeding import Stage, check_data_seed, stream_rng, trial_rng
 from benchmark.sim.world import World, WorldConfig

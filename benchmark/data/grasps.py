@@ -28,8 +28,8 @@ import numpy as np
 
 from assets import paths
 from assets.ycb.catalog import required_ids
+from benchmark.methods.pipeline import completion_context, ground_truth_sampler, snapshot_cloud
 from benchmark.methods.registry import detector_config, resolve_method
-from benchmark.run.trial import completion_context, ground_truth_sampler, snapshot_cloud
 from benchmark.sim.ground_truth import object_surface_points
 from benchmark.sim.seeding import Stage, check_data_seed, trial_rng
 from benchmark.sim.world import World, WorldConfig, resolve_and_build

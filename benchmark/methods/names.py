@@ -1,5 +1,8 @@
-"""The names of the built-in methods: cheap to import (the CLI's help text), and the keys the
-registry in benchmark.methods.registry must have (checked there when it is built)."""
+"""The names of the built-in methods and their grammar: cheap to import (the CLI's help text, the
+readers of a run folder), and the keys the registry in benchmark.methods.registry must have
+(checked there when it is built)."""
+
+import re
 
 DEFAULT_METHODS: tuple[str, ...] = ("gpd", "gpd+completion")
 BUILTIN_METHODS: tuple[str, ...] = (
@@ -14,3 +17,17 @@ BUILTIN_METHODS: tuple[str, ...] = (
 )
 # Oracles also come with any noise and surface: gpd+oracle@<sigma>mm, -hulls, +aware.
 ORACLE_PATTERN = "gpd+oracle[-hulls][@<sigma>mm][+aware]"
+
+# ORACLE_PATTERN as a regular expression.
+ORACLE_NAME = re.compile(
+    r"^gpd\+oracle(?P<hulls>-hulls)?(?:@(?P<mm>\d+(?:\.\d+)?)mm)?(?P<aware>\+aware)?$"
+)
+
+
+def oracle_noise_mm(name: str) -> float | None:
+    """The noise sigma (mm) of a visual-surface oracle method name (0 for `gpd+oracle`), else
+    None (not an oracle, or the hull oracle)."""
+    match = ORACLE_NAME.match(name)
+    if match is None or match["hulls"] or match["aware"]:
+        return None
+    return float(match["mm"] or 0.0)

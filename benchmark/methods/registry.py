@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from assets.errors import UserError
-from benchmark.methods.names import BUILTIN_METHODS
+from benchmark.methods.names import BUILTIN_METHODS, ORACLE_NAME
 from benchmark.sim.ground_truth import Surface
 from benchmark.sim.scene import SceneConfig
 from completion.completer import CHECKPOINTS_DIR, Completer, CompletionResult, sample_input
@@ -66,7 +66,7 @@ from grasping.hand import ArmBody
 
 # The folder holding the project's packages (the checkout, or site-packages for a wheel): paths
 # in run.json are relative to it.
-PACKAGES_ROOT = Path(__file__).resolve().parents[1]
+PACKAGES_ROOT = Path(__file__).resolve().parents[2]
 COMPLETION_CHECKPOINT = CHECKPOINTS_DIR / "small_bench" / "model.pt"
 COMPLETION_COMMAND = (
     "bench completion train ... --export completion/checkpoints/small_bench "
@@ -101,6 +101,7 @@ class CompletionContext:
 
 
 CompleterFactory = Callable[[CompletionContext], Completer]
+DetectorFactory = Callable[[], Detector]
 
 
 @dataclass(frozen=True)
@@ -182,18 +183,31 @@ def detector_config() -> DetectorConfig:
 
 
 @functools.cache
-def default_detector() -> GPDDetector:
-    """The detector of every built-in method (one per process)."""
+def gpd_detector(config: DetectorConfig, use_seen: bool = False) -> GPDDetector:
+    """GPD with `config` and the shipped LeNet (when its weights exist), one per process and
+    config; use_seen=True: told which points of a completed cloud the camera saw."""
+    if use_seen:
+        return dataclasses.replace(gpd_detector(config), use_seen=True)
     from grasping.classifier import default_classifier
 
     classifier = default_classifier() if classifier_weights() is not None else None
-    return GPDDetector(detector_config(), classifier)
+    return GPDDetector(config, classifier)
 
 
-@functools.cache
+def default_detector() -> GPDDetector:
+    """The detector of every built-in method at its default config (detector_config())."""
+    return gpd_detector(detector_config())
+
+
 def aware_detector() -> GPDDetector:
-    """The shared detector, told which points of a completed cloud the camera saw."""
-    return dataclasses.replace(default_detector(), use_seen=True)
+    """The default detector, told which points of a completed cloud the camera saw."""
+    return gpd_detector(detector_config(), True)
+
+
+def _detectors(config: DetectorConfig | None) -> tuple[DetectorFactory, DetectorFactory]:
+    """The (plain, seen-aware) detector factories of the built-in methods under `config`."""
+    config = config or detector_config()
+    return functools.partial(gpd_detector, config), functools.partial(gpd_detector, config, True)
 
 
 # --- built-in completers ---------------------------------------------------------------------
@@ -263,25 +277,11 @@ class OracleCompleter:
         return CompletionResult(np.concatenate([predicted, observed]), predicted, observed)
 
 
-# gpd+oracle[-hulls][@<sigma>mm]
-_ORACLE_NAME = re.compile(
-    r"^gpd\+oracle(?P<hulls>-hulls)?(?:@(?P<mm>\d+(?:\.\d+)?)mm)?(?P<aware>\+aware)?$"
-)
-
-
-def oracle_noise_mm(name: str) -> float | None:
-    """The noise sigma (mm) of a visual-surface oracle method name (0 for `gpd+oracle`), else
-    None (not an oracle, or the hull oracle)."""
-    match = _ORACLE_NAME.match(name)
-    if match is None or match["hulls"] or match["aware"]:
-        return None
-    return float(match["mm"] or 0.0)
-
-
-def oracle_method(name: str) -> Method | None:
-    """The oracle method called `name` (gpd+oracle, gpd+oracle-hulls, gpd+oracle@3mm, ...), or
-    None when `name` is not an oracle's."""
-    match = _ORACLE_NAME.match(name)
+def oracle_method(name: str, detector: DetectorConfig | None = None) -> Method | None:
+    """The oracle method called `name` (gpd+oracle, gpd+oracle-hulls, gpd+oracle@3mm, ...) with
+    the built-in detector under `detector` (None: detector_config()), or None when `name` is not
+    an oracle's."""
+    match = ORACLE_NAME.match(name)
     if match is None:
         return None
     surface: Surface = "hulls" if match["hulls"] else "visual"
@@ -289,16 +289,19 @@ def oracle_method(name: str) -> Method | None:
     what = "collision hulls" if surface == "hulls" else "visual mesh"
     noise = f", Gaussian noise sigma {noise_mm:g} mm per axis" if noise_mm else ""
     aware = ", detector told which points were seen" if match["aware"] else ""
+    plain, aware_of_seen = _detectors(detector)
     return Method(
         name,
-        aware_detector if match["aware"] else default_detector,
+        aware_of_seen if match["aware"] else plain,
         functools.partial(OracleCompleter, surface=surface, noise_m=noise_mm / 1000.0),
         f"GPD on the true surface ({what}{noise}) + observed points{aware}",
     )
 
 
-def _builtin() -> dict[str, Method]:
-    """The registry; its keys are method_names.BUILTIN_METHODS, in that order (checked)."""
+def _builtin(detector: DetectorConfig | None = None) -> dict[str, Method]:
+    """The registry, with the shared detector under `detector` (None: detector_config()); its
+    keys are benchmark.methods.names.BUILTIN_METHODS, in that order (checked)."""
+    default_detector, aware_detector = _detectors(detector)
     registry = {
         "gpd": Method("gpd", default_detector, None, "GPD on the partial cloud"),
         "gpd+completion": Method(
@@ -315,9 +318,9 @@ def _builtin() -> dict[str, Method]:
             "GPD on the network's merged cloud, told which points the camera saw",
             {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),
-        "gpd+oracle": oracle_method("gpd+oracle"),
-        "gpd+oracle-hulls": oracle_method("gpd+oracle-hulls"),
-        "gpd+oracle+aware": oracle_method("gpd+oracle+aware"),
+        "gpd+oracle": oracle_method("gpd+oracle", detector),
+        "gpd+oracle-hulls": oracle_method("gpd+oracle-hulls", detector),
+        "gpd+oracle+aware": oracle_method("gpd+oracle+aware", detector),
         "gpd+mirror": Method(
             "gpd+mirror", default_detector, mirror_completer, "GPD on the mirror completion"
         ),
@@ -381,18 +384,19 @@ def _entry_points() -> dict[str, importlib.metadata.EntryPoint]:
     return {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 
-def resolve_method(spec: str) -> Method:
-    """A Method from `NAME` (built-in or entry point) or `NAME=module:factory`."""
+def resolve_method(spec: str, detector: DetectorConfig | None = None) -> Method:
+    """A Method from `NAME` (built-in or entry point) or `NAME=module:factory`; the built-in
+    methods share the detector of `detector` (None: detector_config())."""
     name, sep, target = spec.strip().partition("=")
     name = name.strip()
     if not _NAME.match(name):
         raise MethodError(f"method name {name!r}: use letters, digits and _ . + - @ only")
     if sep:
         return _from_factory(name, _load_factory(target.strip(), name))
-    builtin = _builtin()
+    builtin = _builtin(detector)
     if name in builtin:
         return builtin[name]
-    oracle = oracle_method(name)
+    oracle = oracle_method(name, detector)
     if oracle is not None:
         return oracle
     entry_points = _entry_points()

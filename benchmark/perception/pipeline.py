@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from benchmark.perception.observation import Observation
 from benchmark.perception.segmentation import (
     SegmentationConfig,
     SegmentationResult,
@@ -18,7 +19,6 @@ from benchmark.perception.segmentation import (
     segment_object,
 )
 from benchmark.perception.sensor import PointCloud, depth_to_cloud
-from benchmark.sim.camera import Observation
 
 
 @dataclass(frozen=True)

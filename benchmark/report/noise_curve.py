@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from benchmark.methods.registry import oracle_noise_mm
+from benchmark.methods.names import oracle_noise_mm
 from benchmark.report.tables import BASELINE, wilson_interval
 from completion.metrics import ACCURACY_FIELDS
 

@@ -18,7 +18,8 @@ import pandas as pd
 
 from assets.errors import UserError
 from benchmark.report.tables import write_report
-from benchmark.run.runner import RUN_JSON, TRIALS_CSV, read_trials
+from benchmark.results.run_folder import RUN_JSON, TRIALS_CSV
+from benchmark.results.trials import read_trials
 
 
 class PoolError(UserError, ValueError):

@@ -26,14 +26,14 @@ import numpy as np
 from assets.errors import UserError
 from assets.ycb.build import BuiltObject
 from assets.ycb.user_table import not_in_meters
-from benchmark.methods.registry import CompletionContext, Method, MethodError, resolve_method
-from benchmark.run.trial import (
+from benchmark.methods.pipeline import (
     MethodDetection,
     complete_and_detect,
     completion_context,
     ground_truth_sampler,
     snapshot_cloud,
 )
+from benchmark.methods.registry import CompletionContext, Method, MethodError, resolve_method
 from benchmark.sim.world import World, WorldConfig
 from benchmark.viz.grasp_figure import save_grasps_figure
 from completion.completer import TooFewPointsError

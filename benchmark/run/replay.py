@@ -10,25 +10,19 @@ replayed into a different story.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from assets.errors import UserError
-from benchmark.run.runner import (
-    RUN_JSON,
-    TRIALS_CSV,
-    RunConfig,
-    _cell,
-    _check_compatible,
-    _fingerprint,
-    _limit_threads,
-    read_rows,
-    resume_arguments,
-    version_changes,
-)
+from assets.paths import DataPaths
+from benchmark.results.run_folder import RUN_JSON, TRIALS_CSV
+from benchmark.results.run_json import check_compatible, resume_arguments, version_changes
+from benchmark.results.trials import TrialRow, read_rows, trial_key
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import fingerprint, limit_threads
 from benchmark.run.trial import TrialRunner
 from benchmark.viz.video import VideoConfig, check_video_path
 
@@ -63,7 +57,7 @@ class Replay:
     (None when the trial never reached detection); n_frames; seconds: wall time of the replay."""
 
     recorded: dict[str, str]
-    row: dict[str, Any]
+    row: TrialRow
     mismatches: list[str]
     video: Path | None
     n_frames: int
@@ -72,7 +66,7 @@ class Replay:
 
 def _recorded_row(run_dir: Path, key: tuple[str, int, int, str]) -> dict[str, str]:
     for row in read_rows(run_dir / TRIALS_CSV):
-        if (row["object_id"], int(row["pose_index"]), int(row["seed"]), row["method"]) == key:
+        if trial_key(row) == key:
             return row
     raise ReplayError(
         f"{run_dir / TRIALS_CSV} has no trial of {key[0]} pose {key[1]} seed {key[2]} method "
@@ -87,8 +81,7 @@ def replay_trial(
     method: str,
     out: Path,
     video_config: VideoConfig | None = None,
-    ycb_root: Path | None = None,
-    cache_dir: Path | None = None,
+    paths: DataPaths = DataPaths(),  # noqa: B008 (frozen dataclass: immutable default)
 ) -> Replay:
     """Re-simulate (object, pose, method) of the run in run_dir into the video `out` (.mp4, .gif,
     .webp) and compare the outcome with the trial's row. ReplayError for bad input."""
@@ -111,17 +104,20 @@ def replay_trial(
     if method not in specs:
         raise ReplayError(f"the run has no method {method!r}; it has {', '.join(specs)}")
     arguments = resume_arguments(run_dir)
-    config = RunConfig(**arguments, ycb_root=ycb_root, cache_dir=cache_dir)
-    resolved = resolve_method(specs[method])
+    objects_dir = arguments.pop("objects_dir")
+    config = RunConfig(**arguments, paths=dataclasses.replace(paths, objects_dir=objects_dir))
+    resolved = resolve_method(specs[method], config.detector)
     # The fingerprint includes what the machine decides too (the detector's bfloat16 path).
     fix = "it cannot be replayed here: that needs the same configuration and CPU features"
-    _check_compatible(meta, _fingerprint(config), {method: artefact_hashes(resolved)}, fix)
-    spec = load_catalog(ycb_root, config.objects_dir).resolve(object_name)
+    check_compatible(meta, fingerprint(config), {method: artefact_hashes(resolved)}, fix)
+    spec = load_catalog(paths.ycb_root, objects_dir).resolve(object_name)
     recorded = _recorded_row(run_dir, (spec.id, pose_index, config.seed, method))
 
-    _limit_threads()  # the arithmetic of `bench run`'s workers, so the same bits
-    built = build_object(spec, cache_dir, config.world.build)
-    runner = TrialRunner(built, [resolved], config.world, video_config=video_config)
+    limit_threads()  # the arithmetic of `bench run`'s workers, so the same bits
+    built = build_object(spec, paths.cache_dir, config.world.build)
+    runner = TrialRunner(
+        built, [resolved], config.world, video_config=video_config, execution=config.execution
+    )
     try:
         prepared = runner.prepare(pose_index, config.seed)
         with runner.filming(prepared, method, out) as video:
@@ -129,10 +125,9 @@ def replay_trial(
         n_frames = video.n_frames
     finally:
         runner.close()
+    cells = row.cells()
     mismatches = [
-        f"{c}: {recorded[c]!r} -> {_cell(row.get(c, ''))!r}"
-        for c in COMPARED_COLUMNS
-        if recorded[c] != _cell(row.get(c, ""))
+        f"{c}: {recorded[c]!r} -> {cells[c]!r}" for c in COMPARED_COLUMNS if recorded[c] != cells[c]
     ]
     video_path = out if out.is_file() else None
     return Replay(recorded, row, mismatches, video_path, n_frames, time.perf_counter() - t0)

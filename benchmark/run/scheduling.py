@@ -18,13 +18,13 @@ from __future__ import annotations
 import collections
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any
 
 from assets.errors import UserError
+from benchmark.results.trials import TrialRow
 
 STARTUP_FAILURES = 3
 
-Row = dict[str, Any]
+Row = TrialRow
 
 
 class WorkerStartupError(UserError, RuntimeError):
@@ -93,7 +93,7 @@ class Scheduler:
         return worker.job
 
     def row(self, worker: Assignment, row: Row) -> None:
-        key = (int(row["pose_index"]), str(row["method"]))
+        key = (row.pose_index, row.method)
         if key in worker.pending:
             worker.pending.remove(key)
         self.emit(row)

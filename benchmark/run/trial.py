@@ -10,10 +10,9 @@ MjData, warm-start included, which continues bit-identically).
 from __future__ import annotations
 
 import contextlib
-import functools
 import time
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -22,15 +21,20 @@ import mujoco
 import numpy as np
 
 from assets.ycb.build import BuiltObject
-from benchmark.execution.executor import ExecutionResult, GraspExecutor
+from benchmark.execution.executor import ExecutionConfig, ExecutionResult, GraspExecutor
+from benchmark.methods.pipeline import (
+    GroundTruth,
+    complete_and_detect,
+    completion_context,
+    ground_truth_sampler,
+    snapshot_cloud,
+)
 from benchmark.methods.registry import CompletionContext, Method
 from benchmark.results.files import write_depth_png, write_json, write_ply
-from benchmark.sim.ground_truth import Surface, object_surface_points
-from benchmark.sim.seeding import Stage, trial_rng
+from benchmark.results.run_folder import artifact_dir, safe_name
+from benchmark.results.trials import TrialRow, one_line
 from benchmark.sim.world import Snapshot, World, WorldConfig
-from completion.metrics import ACCURACY_FIELDS, surface_accuracy
-from completion.visibility import DepthView
-from grasping.detector import DetectionDiagnostics, Detector, SeenAwareDetector
+from completion.metrics import surface_accuracy
 from grasping.grasp import Grasp
 
 if TYPE_CHECKING:  # the video module (and its renderer) is loaded only by runs that film
@@ -40,88 +44,8 @@ if TYPE_CHECKING:  # the video module (and its renderer) is loaded only by runs 
 VideoChoice = Literal["all", "failures"]
 VIDEO_CHOICES: tuple[str, ...] = ("all", "failures")
 
-# The paper keeps GPD's top V = 5 grasps and executes the best feasible one.
-TOP_K = 5
 # Samples of the visual surface that completions are scored against (completion.metrics).
 ACCURACY_SURFACE_POINTS = 20_000
-KEY_COLUMNS = ("object_id", "pose_index", "seed", "method")
-TIMING_COLUMNS = (
-    "t_settle_s",
-    "t_perception_s",
-    "t_completion_s",
-    "t_detection_s",
-    "t_execution_s",
-    "t_total_s",
-)
-COLUMNS = (
-    "object",
-    "object_id",
-    "pose_index",
-    "seed",
-    "method",
-    "success",
-    "reason",
-    "executed_rank",
-    "n_grasps",
-    "n_infeasible",
-    "grasp_x_m",
-    "grasp_y_m",
-    "grasp_z_m",
-    "grasp_qw",
-    "grasp_qx",
-    "grasp_qy",
-    "grasp_qz",
-    "grasp_width_m",
-    "grasp_score",
-    "lift_height_m",
-    "n_points_partial",
-    "n_points_completed",
-    *ACCURACY_FIELDS,
-    "segmentation_iou",
-    *TIMING_COLUMNS,
-    "message",
-)
-
-TrialKey = tuple[str, int, int, str]
-# (n, surface) -> (n, 3) points on the object's true surface (CompletionContext.ground_truth).
-GroundTruth = Callable[[int, Surface], np.ndarray]
-
-
-def trial_key(row: dict[str, Any]) -> TrialKey:
-    return (str(row["object_id"]), int(row["pose_index"]), int(row["seed"]), str(row["method"]))
-
-
-def blank_row(
-    object_name: str,
-    object_id: str,
-    pose_index: int,
-    seed: int,
-    method: str,
-    reason: str = "",
-    message: str = "",
-) -> dict[str, Any]:
-    """A row with the trial's identity and every measurement empty (failed unless filled in)."""
-    row: dict[str, Any] = dict.fromkeys(COLUMNS, "")
-    row.update(
-        object=object_name,
-        object_id=object_id,
-        pose_index=pose_index,
-        seed=seed,
-        method=method,
-        success=0,
-        reason=reason,
-        message=_one_line(message),
-    )
-    return row
-
-
-def safe_name(method: str) -> str:
-    """A method name as a file name."""
-    return "".join(c if c.isalnum() or c in "+-_." else "_" for c in method)
-
-
-def artifact_dir(run_dir: Path, object_id: str, pose_index: int) -> Path:
-    return run_dir / "trials" / object_id / str(pose_index)
 
 
 @dataclass
@@ -135,14 +59,10 @@ class Prepared:
     ground_truth: GroundTruth
 
 
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
-
-
 def _error_message(exc: BaseException) -> str:
     frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
     where = f" (at {Path(frame.filename).name}:{frame.lineno})" if frame else ""
-    return _one_line(f"{type(exc).__name__}: {exc}{where}")
+    return one_line(f"{type(exc).__name__}: {exc}{where}")
 
 
 def _grasp_columns(grasp: Grasp | None) -> dict[str, Any]:
@@ -165,100 +85,6 @@ def _grasp_columns(grasp: Grasp | None) -> dict[str, Any]:
     }
 
 
-@dataclass(frozen=True)
-class MethodDetection:
-    """What a method made of one partial cloud, up to and including detection.
-
-    points_world: (N, 3) the cloud the detector saw (world, m): the partial cloud, or the
-        completion's merged cloud (predicted points first, then the observed ones).
-    predicted_world: (P, 3) the points the completer added; None without a completer.
-    seen: (N,) bool, which points of points_world the camera observed; None without a completer.
-    grasps: best first, at most TOP_K.
-    diagnostics: a SeenAwareDetector's counts and, with no grasp, the reason (None otherwise).
-    detector_timings_s: a SeenAwareDetector's seconds per stage ({} otherwise).
-    """
-
-    points_world: np.ndarray
-    predicted_world: np.ndarray | None
-    seen: np.ndarray | None
-    grasps: list[Grasp]
-    diagnostics: DetectionDiagnostics | None
-    detector_timings_s: dict[str, float]
-    t_completion_s: float
-    t_detection_s: float
-    no_grasp_reason: str = ""
-
-
-def complete_and_detect(
-    method: Method, detector: Detector, partial_world: np.ndarray, context: CompletionContext
-) -> MethodDetection:
-    """`method`'s completion (if any) of partial_world (N, 3, world, m) under `context`, then
-    `detector` (method.detector_factory()'s) on the result: the stages of a trial before
-    execution, for `bench run` and `bench detect` alike."""
-    t0 = time.perf_counter()
-    points, predicted, seen = partial_world, None, None
-    if method.completer_factory is not None:
-        completion = method.completer_factory(context)(partial_world)
-        points, predicted = completion.merged_world, completion.predicted_world
-        seen = np.arange(len(points)) >= len(predicted)  # merged = predicted + observed
-    t1 = time.perf_counter()
-    camera = context.camera_pos_world
-    diagnostics, timings = None, {}
-    if isinstance(detector, SeenAwareDetector):
-        result = detector.detect(points, camera, seen)
-        grasps, diagnostics, timings = result.grasps, result.diagnostics, result.timings
-        reason = diagnostics.reason
-    else:
-        grasps = list(detector(points, camera))
-        reason = str(getattr(detector, "no_grasp_reason", "")) if not grasps else ""
-    t2 = time.perf_counter()
-    return MethodDetection(
-        points, predicted, seen, grasps[:TOP_K], diagnostics, timings, t1 - t0, t2 - t1, reason
-    )
-
-
-def snapshot_cloud(snapshot: Snapshot) -> tuple[np.ndarray, np.ndarray]:
-    """The snapshot's segmented object cloud (N, 3) and camera position (3,), world frame (m),
-    as float64: what every method starts from."""
-    cloud = snapshot.perception.object_cloud
-    partial = np.asarray(cloud.points_world, dtype=np.float64)
-    return partial, np.asarray(cloud.camera_pos_world, dtype=np.float64)
-
-
-def ground_truth_sampler(world: World, snapshot: Snapshot, seed: int) -> GroundTruth:
-    """(n, surface) -> n read-only points on the object's true surface, drawn from a child of the
-    trial's completion stream (drawing them never shifts that stream). Sampled from the scene in
-    its settled state on the first call and cached: every method of a pose starts from that same
-    state, so they share the samples instead of rebuilding the mesh each."""
-    rng_key = (seed, world.built.spec.id, snapshot.pose.index, Stage.COMPLETION)
-    scene = world.scene
-
-    @functools.cache
-    def ground_truth(n: int, surface: Surface) -> np.ndarray:
-        points = object_surface_points(scene, n, trial_rng(*rng_key).spawn(1)[0], surface)[0]
-        points.setflags(write=False)
-        return points
-
-    return ground_truth
-
-
-def completion_context(
-    world: World,
-    snapshot: Snapshot,
-    seed: int,
-    camera_pos_world: np.ndarray,
-    ground_truth: GroundTruth,
-) -> CompletionContext:
-    """What a completer may know in the trial of `snapshot` (taken in `world`): the trial's
-    completion stream (a fresh generator per call), the ground truth (ground_truth_sampler), the
-    depth view."""
-    key = (seed, world.built.spec.id, snapshot.pose.index, Stage.COMPLETION)
-    obs = snapshot.observation
-    K = obs.intrinsics
-    view = DepthView(obs.depth_m, K.fx, K.fy, K.cx, K.cy, obs.T_world_cam)
-    return CompletionContext(camera_pos_world, trial_rng(*key), ground_truth, view)
-
-
 class TrialRunner:
     """One object's World (compiled once) and executor, reused across poses and methods."""
 
@@ -270,6 +96,7 @@ class TrialRunner:
         run_dir: Path | None = None,
         videos: VideoChoice | None = None,
         video_config: VideoConfig | None = None,
+        execution: ExecutionConfig | None = None,
     ) -> None:
         """run_dir: where per-trial artefacts go (run_dir/trials/...); None = none saved.
         videos: with run_dir, film every trial ("all") or keep the failures' videos only
@@ -278,7 +105,7 @@ class TrialRunner:
             raise ValueError(f"videos must be one of {VIDEO_CHOICES} or None, got {videos!r}")
         self.spec = built.spec
         self.world = World(built, world_config)
-        self.executor = GraspExecutor(self.world.scene)
+        self.executor = GraspExecutor(self.world.scene, execution)
         self.methods = {m.name: m for m in methods}
         self.detectors = {m.name: m.detector_factory() for m in methods}
         self.run_dir = run_dir
@@ -322,7 +149,7 @@ class TrialRunner:
         truth = ground_truth_sampler(self.world, snapshot, seed)
         return Prepared(pose_index, seed, snapshot, state, truth)
 
-    def run_pose(self, pose_index: int, seed: int, methods: Sequence[str]) -> Iterator[dict]:
+    def run_pose(self, pose_index: int, seed: int, methods: Sequence[str]) -> Iterator[TrialRow]:
         """Rows of `methods` at one pose; an exception becomes that trial's `error` row."""
         try:
             prepared = self.prepare(pose_index, seed)
@@ -341,35 +168,34 @@ class TrialRunner:
             except Exception as exc:  # recorded, and the run goes on
                 yield self._row(pose_index, seed, name, reason="error", message=_error_message(exc))
 
-    def _run_filmed(self, prepared: Prepared, name: str) -> dict[str, Any]:
+    def _run_filmed(self, prepared: Prepared, name: str) -> TrialRow:
         """run_method with a video into the trial's artefact folder (kept per self.videos)."""
         assert self.run_dir is not None
         out = artifact_dir(self.run_dir, self.spec.id, prepared.pose_index)
         path = out / f"{safe_name(name)}.mp4"
         with self.filming(prepared, name, path) as video:
             row = self.run_method(prepared, name, video)
-        if self.videos == "failures" and row["success"]:
+        if self.videos == "failures" and row.success:
             path.unlink(missing_ok=True)
         return row
 
     def run_method(
         self, prepared: Prepared, name: str, video: TrialVideo | None = None
-    ) -> dict[str, Any]:
+    ) -> TrialRow:
         """One trial of method `name` from the prepared (settled) state; `video` (a TrialVideo
         of self.filming) watches it without changing it."""
         scene = self.world.scene
         mujoco.mj_copyData(scene.data, scene.model, prepared.state)
         snap, method, detector = prepared.snapshot, self.methods[name], self.detectors[name]
         partial, camera = snapshot_cloud(snap)
-        base = {
-            "n_points_partial": len(partial),
-            "segmentation_iou": float(snap.perception.segmentation_iou),
-            "t_settle_s": snap.timings_s["settle"],
-            "t_perception_s": snap.timings_s["perception_total"],
-        }
+        base = self._row(prepared.pose_index, prepared.seed, name).replace(
+            n_points_partial=len(partial),
+            segmentation_iou=float(snap.perception.segmentation_iou),
+            t_settle_s=snap.timings_s["settle"],
+            t_perception_s=snap.timings_s["perception_total"],
+        )
         if snap.message or len(partial) == 0:
-            row = self._row(prepared.pose_index, prepared.seed, name, reason="perception")
-            return {**row, **base, "message": _one_line(snap.message or "empty object cloud")}
+            return base.replace(reason="perception", message=snap.message or "empty object cloud")
 
         context = self._context(prepared, camera)
         found = complete_and_detect(method, detector, partial, context)
@@ -389,25 +215,24 @@ class TrialRunner:
             "t_detection_s": found.t_detection_s,
             "t_execution_s": t3 - t2,
         }
-        timings["t_total_s"] = base["t_settle_s"] + base["t_perception_s"] + sum(timings.values())
+        t_total = base.t_settle_s + base.t_perception_s + sum(timings.values())
         message = result.detail if not result.success else ""
         if not grasps and found.no_grasp_reason:
             message = f"no grasp detected: {found.no_grasp_reason}"
-        row = {
-            **self._row(prepared.pose_index, prepared.seed, name),
-            **base,
+        row = base.replace(
             **timings,
+            t_total_s=t_total,
             **_grasp_columns(result.grasp),
-            "success": int(result.success),
-            "reason": result.reason or "",
-            "executed_rank": "" if result.executed_rank is None else result.executed_rank,
-            "n_grasps": len(grasps),
-            "n_infeasible": result.n_infeasible,
-            "lift_height_m": result.lift_height_m,
-            "n_points_completed": "" if predicted is None else len(found.points_world),
+            success=int(result.success),
+            reason=result.reason or "",
+            executed_rank=result.executed_rank,
+            n_grasps=len(grasps),
+            n_infeasible=result.n_infeasible,
+            lift_height_m=result.lift_height_m,
+            n_points_completed=None if predicted is None else len(found.points_world),
             **accuracy,
-            "message": _one_line(message),
-        }
+            message=message,
+        )
         if video is not None:
             video.finish(scene.data, row)
         if self.run_dir is not None:
@@ -421,8 +246,18 @@ class TrialRunner:
 
     def _row(
         self, pose_index: int, seed: int, method: str, reason: str = "", message: str = ""
-    ) -> dict[str, Any]:
-        return blank_row(self.spec.name, self.spec.id, pose_index, seed, method, reason, message)
+    ) -> TrialRow:
+        """The trial's identity, every measurement empty (failed unless filled in)."""
+        spec = self.spec
+        return TrialRow(
+            object=spec.name,
+            object_id=spec.id,
+            pose_index=pose_index,
+            seed=seed,
+            method=method,
+            reason=reason,
+            message=message,
+        )
 
     # --- artefacts for `bench show` ------------------------------------------------------------
 
@@ -451,7 +286,7 @@ class TrialRunner:
         grasps: list[Grasp],
         result: ExecutionResult,
         predicted: np.ndarray | None,
-        row: dict[str, Any],
+        row: TrialRow,
     ) -> None:
         assert self.run_dir is not None
         out = artifact_dir(self.run_dir, self.spec.id, prepared.pose_index)
@@ -461,7 +296,7 @@ class TrialRunner:
         write_json(
             out / f"{stem}.json",
             {
-                "row": row,
+                "row": row.to_dict(),
                 "grasps": [g.to_dict() for g in grasps],
                 "execution": result.to_dict(),
             },

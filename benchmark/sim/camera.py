@@ -1,4 +1,4 @@
-"""One wrist-camera observation: rendered depth through the D430 model, plus evaluation-only truth.
+"""The wrist camera: one Observation (depth through the D430 model, plus evaluation-only truth).
 
 Stage: Scene -> Observation. The depth image is what a robot would get; the ground-truth object
 mask comes from MuJoCo's segmentation rendering and is only used to score segmentation.
@@ -7,38 +7,14 @@ mask comes from MuJoCo's segmentation rendering and is only used to score segmen
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
 from assets.kinova_gen3.robot import DEPTH_CAMERA
+from benchmark.perception.observation import Observation
 from benchmark.perception.sensor import CameraIntrinsics, D430Config, apply_d430_noise
 from benchmark.sim.rendering import make_renderer
-
-
-@dataclass(frozen=True)
-class Observation:
-    """A depth frame and its camera.
-
-    - `depth_m`: (H, W) float32 z-depth (m) after the sensor model, 0 = no return, row 0 = top.
-    - `T_world_cam`: 4x4 pose of the MuJoCo camera frame (x right, y up, looking along -z).
-    - `gt_object_mask`: (H, W) bool, pixels that see the object AND have a valid depth return, i.e.
-      what a perfect segmentation of this depth image would select. Evaluation only.
-    - `rgb`: (H, W, 3) uint8 colour render of the same view, or None (pictures only; slow).
-    - `timings_s`: wall time of each rendering step in seconds.
-    """
-
-    depth_m: np.ndarray
-    intrinsics: CameraIntrinsics
-    T_world_cam: np.ndarray
-    gt_object_mask: np.ndarray
-    rgb: np.ndarray | None = None
-    timings_s: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def camera_pos_world(self) -> np.ndarray:
-        return self.T_world_cam[:3, 3].copy()
 
 
 def camera_intrinsics(model: mujoco.MjModel, camera_id: int) -> CameraIntrinsics:

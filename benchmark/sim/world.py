@@ -14,13 +14,15 @@ from pathlib import Path
 from typing import Literal
 
 from assets import paths
+from assets.paths import DataPaths
 from assets.ycb.build import BuildParams, BuiltObject, build_object
 from assets.ycb.catalog import ObjectSpec, UnknownObjectError, load_catalog, required_ids
 from assets.ycb.download import ensure_objects
+from benchmark.perception.observation import Observation
 from benchmark.perception.pipeline import Perception, perceive
 from benchmark.perception.segmentation import SegmentationConfig
 from benchmark.perception.sensor import D430Config
-from benchmark.sim.camera import DepthCamera, Observation
+from benchmark.sim.camera import DepthCamera
 from benchmark.sim.scene import ObjectPose, Scene, SceneConfig, SettleResult, object_pose
 from benchmark.sim.seeding import Stage, trial_rng
 
@@ -125,22 +127,18 @@ def fetch_missing(selector: str, ycb_root: Path | None = None) -> Path:
     return root
 
 
-def resolve_objects(
-    selector: str, ycb_root: Path | None = None, objects_dir: Path | None = None
-) -> list[ObjectSpec]:
-    """The catalogue objects of `selector` (with the user's objects.csv in `objects_dir`, default
-    $SIM3DSGRASP_OBJECTS_DIR), fetching missing YCB meshes first."""
-    return load_catalog(fetch_missing(selector, ycb_root), objects_dir).select(selector)
+def resolve_objects(selector: str, paths: DataPaths = DataPaths()) -> list[ObjectSpec]:  # noqa: B008
+    """The catalogue objects of `selector` (with the user's objects.csv in paths.objects_dir,
+    default $SIM3DSGRASP_OBJECTS_DIR), fetching missing YCB meshes first."""
+    return load_catalog(fetch_missing(selector, paths.ycb_root), paths.objects_dir).select(selector)
 
 
 def resolve_and_build(
     name: str,
-    ycb_root: Path | None = None,
-    cache_dir: Path | None = None,
+    paths: DataPaths = DataPaths(),  # noqa: B008 (frozen dataclass: immutable default)
     params: BuildParams | None = None,
-    objects_dir: Path | None = None,
 ) -> tuple[ObjectSpec, BuiltObject]:
-    """Look one object up (fetching its mesh if missing; user objects from `objects_dir`) and
+    """Look one object up (fetching its mesh if missing; user objects from paths.objects_dir) and
     build or load its simulation asset."""
-    spec = load_catalog(fetch_missing(name, ycb_root), objects_dir).resolve(name)
-    return spec, build_object(spec, cache_dir, params or BuildParams())
+    spec = load_catalog(fetch_missing(name, paths.ycb_root), paths.objects_dir).resolve(name)
+    return spec, build_object(spec, paths.cache_dir, params or BuildParams())

@@ -11,9 +11,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmark.perception.observation import Observation  # noqa: E402
 from benchmark.perception.pipeline import Perception  # noqa: E402
 from benchmark.perception.segmentation import mask_from_indices  # noqa: E402
-from benchmark.sim.camera import Observation  # noqa: E402
 from benchmark.sim.rendering import make_renderer
 
 

@@ -11,6 +11,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Literal
 
+from assets.paths import DataPaths
 from assets.ycb.catalog import ObjectSpec
 from benchmark.results.files import write_depth_png, write_json, write_ply, write_rgb_png
 from benchmark.sim.world import Snapshot, World, WorldConfig, resolve_and_build
@@ -22,9 +23,7 @@ def capture_scene(
     seed: int = 0,
     noise: Literal["d430", "none"] = "d430",
     out_dir: Path | None = None,
-    ycb_root: Path | None = None,
-    cache_dir: Path | None = None,
-    objects_dir: Path | None = None,
+    paths: DataPaths = DataPaths(),  # noqa: B008 (frozen dataclass: immutable default)
 ) -> dict[str, Any]:
     """Run `bench scene` and return its summary; with `out_dir`, also write the files:
 
@@ -33,7 +32,7 @@ def capture_scene(
     """
     config = WorldConfig(noise=noise)
     t0 = time.perf_counter()
-    spec, built = resolve_and_build(object_name, ycb_root, cache_dir, config.build, objects_dir)
+    spec, built = resolve_and_build(object_name, paths, config.build)
     t1 = time.perf_counter()
     with World(built, config) as world:
         t2 = time.perf_counter()

@@ -22,7 +22,7 @@ from PIL import Image  # noqa: E402
 
 from assets.errors import UserError
 from benchmark.results.files import read_ply  # noqa: E402
-from benchmark.run.trial import artifact_dir, safe_name  # noqa: E402
+from benchmark.results.run_folder import artifact_dir, safe_name  # noqa: E402
 from benchmark.viz.grasp_figure import hand_segments  # noqa: E402
 from grasping.grasp import Grasp  # noqa: E402
 from grasping.hand import HandGeometry  # noqa: E402

@@ -24,6 +24,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from assets.errors import UserError
+from benchmark.results.trials import TrialRow
 from benchmark.sim.rendering import make_renderer
 from benchmark.viz.grasp_figure import hand_segments
 from grasping.grasp import Grasp
@@ -386,13 +387,13 @@ class TrialVideo:
         caption = f"{self.title} | {self.phase}  t = {data.time:.2f} s"
         self._add(self.film.frame(data, caption, self._depth_m))
 
-    def finish(self, data: mujoco.MjData, row: dict[str, Any]) -> None:
+    def finish(self, data: mujoco.MjData, row: TrialRow) -> None:
         """The last frame with the trial's outcome (its row of trials.csv)."""
-        if row["success"]:
-            outcome = f"SUCCESS, lifted {float(row['lift_height_m']):.2f} m"
+        if row.success:
+            outcome = f"SUCCESS, lifted {float(row.lift_height_m or 0.0):.2f} m"
         else:
-            outcome = f"FAILED: {row['reason']}"
-        rank = row.get("executed_rank", "")
-        executed = f"executed rank {rank}" if rank != "" else "nothing executed"
+            outcome = f"FAILED: {row.reason}"
+        rank = row.executed_rank
+        executed = f"executed rank {rank}" if rank is not None else "nothing executed"
         caption = f"{self.title} | {outcome} ({executed})"
         self._add(self.film.frame(data, caption, self._depth_m), self._stills())

@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 from benchmark.report.families import family_markdown, family_table
-from benchmark.run.runner import read_trials
+from benchmark.results.trials import read_trials
 
 
 def main() -> None:

@@ -32,7 +32,8 @@ from benchmark.methods.registry import (
     classifier_weights,
     detector_config,
 )
-from benchmark.run.runner import RunConfig, read_trials, run_benchmark
+from benchmark.results.trials import read_trials
+from benchmark.run.runner import RunConfig, run_benchmark
 from grasping.detector import GPDDetector
 
 # Non-benchmark YCB objects of different shapes (boxes, cans, a bottle, a cup, a clamp, a ball).

@@ -22,7 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark.report.noise_curve import curve_markdown, curve_table, plot_curve
-from benchmark.run.runner import read_trials
+from benchmark.results.trials import read_trials
 
 
 def main() -> None:

@@ -38,8 +38,9 @@ import mujoco  # noqa: E402
 import benchmark.execution.executor as new_execution  # noqa: E402
 from assets.ycb.build import build_object  # noqa: E402
 from assets.ycb.catalog import load_catalog  # noqa: E402
+from benchmark.methods.pipeline import complete_and_detect, snapshot_cloud  # noqa: E402
 from benchmark.methods.registry import resolve_method  # noqa: E402
-from benchmark.run.trial import TrialRunner, complete_and_detect, snapshot_cloud  # noqa: E402
+from benchmark.run.trial import TrialRunner  # noqa: E402
 from benchmark.sim.world import WorldConfig  # noqa: E402
 
 

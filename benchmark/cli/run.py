@@ -1,0 +1,196 @@
+"""`bench run` (the benchmark) and `bench pool` (several of its runs in one table)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from assets.paths import DataPaths
+from benchmark.cli.flags import Subparsers, add_data_flags
+from benchmark.methods.names import BUILTIN_METHODS, DEFAULT_METHODS, ORACLE_PATTERN
+
+
+def add_run(sub: Subparsers) -> None:
+    run = sub.add_parser("run", help="the benchmark: every object x pose x method, resumable")
+    run.add_argument(
+        "--objects",
+        default=None,
+        help="all (default: the paper's ten), ycb, user (those of --objects-dir), or names/ids",
+    )
+    run.add_argument("--trials", type=int, default=None, help="poses per object (default 10)")
+    run.add_argument(
+        "--methods",
+        default=None,
+        help=f"comma-separated methods (default {','.join(DEFAULT_METHODS)}; built in: "
+        f"{', '.join(BUILTIN_METHODS)}, {ORACLE_PATTERN}; plug-ins NAME=module:factory or "
+        "entry points of sim3dsgrasp.methods)",
+    )
+    run.add_argument(
+        "--method",
+        action="append",
+        default=[],
+        metavar="NAME=module:factory",
+        help="add a plug-in method (repeatable); factory() returns a benchmark.methods.Method "
+        "or a (completer, detector) pair",
+    )
+    run.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes (default 1); a trial that kills its worker becomes an error row. "
+        "0 runs in this process (for a debugger; such a trial then stops the run). With "
+        "--backend ray: Ray actors (default one per CPU of the cluster)",
+    )
+    run.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local worker processes (default), or a Ray cluster (pip install 'sim3dsgrasp[ray]')",
+    )
+    run.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the cluster to join (e.g. auto, or HEAD_IP:6379 of `ray start "
+        "--head`); default: start a local one",
+    )
+    run.add_argument("--seed", type=int, default=None, help="seed of poses and noise (default 0)")
+    run.add_argument("--out", type=Path, required=True, help="run folder")
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out with its objects, trials, methods, seed and "
+        "--objects-dir (run.json); finished trials are always skipped",
+    )
+    run.add_argument(
+        "--save-artifacts",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="keep depth, clouds and grasps per trial for `bench show` (default on)",
+    )
+    run.add_argument(
+        "--videos",
+        choices=("all", "failures"),
+        default=None,
+        help="film every trial (all) or keep only the failures' videos: <method>.mp4 in each "
+        "trial's artefact folder (a few seconds of CPU per filmed trial; outcomes unchanged)",
+    )
+    run.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="run again exactly the trials whose rows are `error` (a killed worker, a lost node) "
+        "and replace their rows; every other finished trial is kept",
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_data_flags(run)
+    run.set_defaults(func=_cmd_run)
+
+
+def _run_config_arguments(args: argparse.Namespace) -> dict:
+    """objects/trials/methods/seed/objects_dir: given flags, else the resumed run's, else the
+    defaults (objects_dir None: $SIM3DSGRASP_OBJECTS_DIR or none)."""
+    from benchmark.methods.registry import parse_method_specs
+    from benchmark.results.run_json import resume_arguments
+
+    chosen = (
+        resume_arguments(args.out)
+        if args.resume
+        else {
+            "objects": "all",
+            "trials": 10,
+            "methods": DEFAULT_METHODS,
+            "seed": 0,
+            "objects_dir": None,
+        }
+    )
+    for key in ("objects", "trials", "seed", "objects_dir"):
+        if getattr(args, key) is not None:
+            chosen[key] = getattr(args, key)
+    if args.methods is not None or args.method:
+        given = parse_method_specs(args.methods) if args.methods is not None else []
+        chosen["methods"] = tuple(given + list(args.method))
+    return chosen
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from benchmark.run.config import RunConfig
+    from benchmark.run.runner import RunInterrupted, run_benchmark
+
+    chosen = _run_config_arguments(args)
+    paths = DataPaths(args.ycb_root, args.cache_dir, chosen.pop("objects_dir"))
+    try:
+        config = RunConfig(
+            **chosen,
+            paths=paths,
+            workers=(1 if args.backend == "local" else 0) if args.workers is None else args.workers,
+            backend=args.backend,
+            ray_address=args.address,
+            save_artifacts=args.save_artifacts,
+            videos=args.videos,
+            retry_errors=args.retry_errors,
+        )
+        outcome = run_benchmark(args.out, config, progress=not args.quiet, argv=sys.argv)
+    except RunInterrupted as exc:
+        print(f"bench run: {exc}", file=sys.stderr)
+        return 130
+    print(
+        f"{outcome.n_run} trials run, {outcome.n_skipped} already done, {outcome.wall_s:.0f} s "
+        f"-> {args.out}/summary.md"
+    )
+    if outcome.n_missing:
+        print(
+            f"bench run: {outcome.n_missing} trials missing: rerun the same command to finish",
+            file=sys.stderr,
+        )
+        return 1
+    print((args.out / "summary.md").read_text().split("\n\n## ")[0])
+    return 0
+
+
+def add_pool(sub: Subparsers) -> None:
+    pool = sub.add_parser(
+        "pool", help="one summary of finished runs of one table under different seeds"
+    )
+    pool.add_argument("--runs", type=Path, nargs="+", required=True, help="bench run folders")
+    pool.add_argument("--out", type=Path, required=True, help="folder for summary.md/.csv/.png")
+    pool.set_defaults(func=_cmd_pool)
+
+
+def _cmd_pool(args: argparse.Namespace) -> int:
+    import shlex
+
+    from benchmark.report.pooling import write_pooled
+
+    command = shlex.join(["bench", *sys.argv[1:]]) if sys.argv[1:2] == ["pool"] else "bench pool"
+    text = write_pooled(args.runs, args.out, command)
+    print(text.split("\n\n## ")[0])
+    return 0
+
+
+def add_check(sub: Subparsers) -> None:
+    check = sub.add_parser(
+        "check", help="is a finished run folder complete, and does every output parse? (CI)"
+    )
+    check.add_argument("run", type=Path, help="run folder of `bench run`")
+    check.add_argument(
+        "--trials", type=int, default=None, help="poses per object expected (default: run.json's)"
+    )
+    check.add_argument(
+        "--no-artefacts",
+        dest="artefacts",
+        action="store_false",
+        help="do not expect per-trial artefacts (a run made with --no-save-artifacts)",
+    )
+    check.set_defaults(func=_cmd_check)
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from benchmark.results.check import run_folder_problems
+
+    found = run_folder_problems(args.run, args.trials, args.artefacts)
+    for line in found:
+        print(f"bench check: {line}", file=sys.stderr)
+    if found:
+        return 1
+    print(f"{args.run}: all outputs present and parsed")
+    return 0

@@ -1,0 +1,86 @@
+"""`bench check RUN`: is a finished run folder complete, and does every output parse?
+
+Checks (not the success rates): run.json says "complete"; trials.csv has this version's columns
+and one row per (object, pose, seed, method) of run.json (N poses per object when given, else
+run.json's), none of them `error`; summary.csv has an Avg row per method; summary.md has the Table
+IV header; summary.png is a PNG; report.html has the grid and its data; each trial's artefacts
+(grasps .json, partial.ply, depth.png) exist and parse, when the run saved artefacts. CI runs it
+on its smoke benchmark.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+from PIL import Image
+
+from benchmark.results.files import read_ply
+from benchmark.results.run_folder import RUN_JSON, TRIALS_CSV, RunError, artifact_dir, safe_name
+from benchmark.results.trials import COLUMNS, KEY_COLUMNS, read_trials
+
+
+def run_folder_problems(
+    run: Path, trials_per_object: int | None = None, artefacts: bool = True
+) -> list[str]:
+    """Everything wrong with the run folder `run`, one line each ([] = complete and parsed)."""
+    run = Path(run)
+    if not (run / RUN_JSON).is_file() or not (run / TRIALS_CSV).is_file():
+        raise RunError(f"{run}: not a `bench run` folder (no {RUN_JSON} / {TRIALS_CSV})")
+    meta = json.loads((run / RUN_JSON).read_text())
+    found = []
+    if meta.get("status") != "complete":
+        found.append(f"run.json status is {meta.get('status')!r}, not 'complete'")
+    try:
+        trials = read_trials(run / TRIALS_CSV)
+    except (ValueError, KeyError) as exc:
+        return [*found, f"trials.csv does not parse: {exc}"]
+    if tuple(trials.columns) != COLUMNS:
+        found.append("trials.csv columns differ from benchmark.results.trials.COLUMNS")
+    methods = [m["name"] for m in meta["methods"]]
+    objects = [o["id"] for o in meta["objects"]]
+    poses = trials_per_object or meta["trials_per_object"]
+    expected = {(o, p, meta["seed"], m) for o in objects for p in range(poses) for m in methods}
+    keys = [tuple(k) for k in trials[list(KEY_COLUMNS)].itertuples(index=False)]
+    if len(keys) != len(set(keys)):
+        found.append("trials.csv has duplicate trials")
+    if set(keys) != expected:
+        found.append(f"trials.csv has {len(set(keys))} trials, expected {len(expected)}")
+    errors = trials[trials["reason"] == "error"]
+    found += [
+        f"error trial {tuple(r[:4])}: {r[-1]}"
+        for r in errors[[*KEY_COLUMNS, "message"]].itertuples(index=False)
+    ]
+    found += _report_problems(run, methods)
+    if artefacts:
+        found += _artefact_problems(run, sorted(expected))
+    return found
+
+
+def _report_problems(run: Path, methods: list[str]) -> list[str]:
+    found = []
+    summary = pd.read_csv(run / "summary.csv")
+    if set(summary.loc[summary["object"] == "Avg", "method"]) != set(methods):
+        found.append("summary.csv lacks an Avg row per method")
+    if "| Method | Avg |" not in (run / "summary.md").read_text():
+        found.append("summary.md lacks the Table IV header")
+    if Image.open(run / "summary.png").format != "PNG":
+        found.append("summary.png is not a PNG")
+    page = (run / "report.html").read_text() if (run / "report.html").is_file() else ""
+    if "id='grid'" not in page or 'id="data"' not in page:
+        found.append("report.html is missing or lacks the grid and its data")
+    return found
+
+
+def _artefact_problems(run: Path, trials: list[tuple[str, int, int, str]]) -> list[str]:
+    found = []
+    for o, p, _, m in trials:
+        pose_dir = artifact_dir(run, o, p)
+        try:
+            json.loads((pose_dir / f"{safe_name(m)}.json").read_text())
+            read_ply(pose_dir / "partial.ply")
+            Image.open(pose_dir / "depth.png").load()
+        except (OSError, ValueError) as exc:
+            found.append(f"artefacts of {o} pose {p} {m}: {exc}")
+    return found

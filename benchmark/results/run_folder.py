@@ -1,0 +1,29 @@
+"""The layout of a run folder: its file names and where a trial's artefacts go.
+
+run.json     versions, seed, command line, method file hashes, configs, wall time
+trials.csv   one row per trial (benchmark.results.trials)
+summary.*    timing.md, report.html: the reports (benchmark.report)
+trials/<object_id>/<pose>/   a trial's artefacts for `bench show` (depth, clouds, grasps)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from assets.errors import UserError
+
+RUN_JSON = "run.json"
+TRIALS_CSV = "trials.csv"
+
+
+class RunError(UserError, ValueError):
+    """A run that cannot start as asked (bad arguments, an incompatible run folder)."""
+
+
+def safe_name(method: str) -> str:
+    """A method name as a file name."""
+    return "".join(c if c.isalnum() or c in "+-_." else "_" for c in method)
+
+
+def artifact_dir(run_dir: Path, object_id: str, pose_index: int) -> Path:
+    return run_dir / "trials" / object_id / str(pose_index)

@@ -1,0 +1,101 @@
+"""run.json: what a run folder was made with (versions, fingerprint, method file hashes, the
+arguments a resume reuses), and the rules that decide whether new trials may join its table.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+from benchmark.results.run_folder import RUN_JSON, RunError
+
+VERSIONED_PACKAGES = ("mujoco", "torch", "numpy", "sim3dsgrasp", "mink", "scipy", "numba")
+
+
+def read_run_json(out_dir: Path) -> dict[str, Any]:
+    """The run.json of out_dir ({} when there is none yet)."""
+    path = Path(out_dir) / RUN_JSON
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in VERSIONED_PACKAGES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def version_changes(before: dict[str, str]) -> list[str]:
+    """'name old -> new' for each package whose version differs from run.json's `before`."""
+    now = versions()
+    return [f"{k} {before[k]} -> {now.get(k)}" for k in sorted(before) if before[k] != now.get(k)]
+
+
+def warn_other_versions(out_dir: Path, before: dict[str, str]) -> None:
+    """Tell the user when a resumed folder was made with other package versions: outcomes depend
+    on them (a mujoco minor release flips ~1% of the trials), so the table would mix two."""
+    changed = version_changes(before)
+    if changed:
+        print(
+            f"bench: warning: {out_dir} was made with other versions ({', '.join(changed)}); "
+            "its trials and the new ones may not be comparable (constraints.txt pins the "
+            "versions of the committed results)",
+            file=sys.stderr,
+        )
+
+
+def check_compatible(
+    previous: dict[str, Any],
+    fingerprint: dict[str, Any],
+    hashes: dict[str, dict[str, str]],
+    fix: str = "use a new --out folder",
+) -> None:
+    """Refuse to resume when the configuration changed, or a method's files did (hashes: method
+    name -> the sha256 of the files it loads; a method new to the folder brings its own); `fix`
+    ends the message (`bench replay` has its own)."""
+    for key, value in fingerprint.items():
+        if previous.get("fingerprint", {}).get(key) != value:
+            raise RunError(
+                f"the run folder was made with another {key} configuration "
+                f"({previous.get('fingerprint', {}).get(key)!r} vs now {value!r}): its trials "
+                f"would not be comparable; {fix}"
+            )
+    for name, before in previous.get("artefacts_sha256", {}).items():
+        if not isinstance(before, dict):
+            raise RunError(f"the run folder was made by an older version: {fix}")
+        now = hashes.get(name, {})
+        for path, digest in before.items():
+            if path in now and now[path] != digest:
+                raise RunError(
+                    f"{path} (used by {name}) changed since the run folder was made (sha256 "
+                    f"{digest[:12]} -> {now[path][:12]}): {fix}"
+                )
+            if now and path not in now:
+                raise RunError(
+                    f"method {name} now loads {sorted(now)} instead of {path}: its trials would "
+                    f"not be comparable; {fix}"
+                )
+
+
+def resume_arguments(out_dir: Path) -> dict[str, Any]:
+    """objects, trials, methods, seed and objects_dir of the run in out_dir (for `bench run
+    --resume`)."""
+    run_json = Path(out_dir) / RUN_JSON
+    if not run_json.is_file():
+        raise RunError(f"--resume: {run_json} not found; start the run without --resume")
+    meta = json.loads(run_json.read_text())
+    user_objects = meta["fingerprint"].get("objects_dir")
+    return {
+        "objects": ",".join(o["id"] for o in meta["objects"]),
+        "trials": int(meta["trials_per_object"]),
+        "methods": tuple(m["spec"] for m in meta["methods"]),
+        "seed": int(meta["seed"]),
+        "objects_dir": Path(user_objects["path"]) if user_objects else None,
+    }

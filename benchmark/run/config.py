@@ -1,0 +1,71 @@
+"""What `bench run` runs: one tree of configuration (RunConfig), whose comparable part is the
+run folder's fingerprint (benchmark.run.runner.fingerprint)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from assets.paths import DataPaths
+from benchmark.execution.executor import ExecutionConfig
+from benchmark.methods.names import DEFAULT_METHODS
+from benchmark.methods.registry import detector_config
+from benchmark.results.run_folder import RunError
+from benchmark.run.trial import VIDEO_CHOICES, VideoChoice
+from benchmark.sim.seeding import check_benchmark_seed
+from benchmark.sim.world import WorldConfig
+from grasping.detector import DetectorConfig
+
+BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What `bench run` runs. objects: a selector ("all", "ycb", "user" or comma-separated
+    names); trials: poses per object (pose indices 0..trials-1); methods: method specs
+    (benchmark.methods.resolve_method); world, execution, detector: the simulated world, the grasp
+    execution and the built-in methods' shared detector (all three in the fingerprint); paths:
+    the YCB, build-cache and user-object folders. backend: "local" (worker processes; workers 0 =
+    in this process) or "ray" (benchmark.run.ray_backend: workers = Ray actors, 0 = one per CPU
+    of the cluster at ray_address, a new local one when None). videos: "all" / "failures" films
+    those trials into their artefact folders (needs save_artifacts; changes no outcome, so it is
+    not part of the fingerprint). retry_errors: the trials whose rows are `error` are run again
+    and their rows replaced (every other finished trial is kept)."""
+
+    objects: str = "all"
+    trials: int = 10
+    methods: tuple[str, ...] = DEFAULT_METHODS
+    seed: int = 0
+    workers: int = 1
+    save_artifacts: bool = True
+    world: WorldConfig = field(default_factory=WorldConfig)
+    execution: ExecutionConfig = field(default_factory=ExecutionConfig)
+    detector: DetectorConfig = field(default_factory=detector_config)
+    paths: DataPaths = field(default_factory=DataPaths)
+    backend: str = "local"
+    ray_address: str | None = None
+    videos: VideoChoice | None = None
+    retry_errors: bool = False
+
+    def __post_init__(self) -> None:
+        if self.videos is not None and self.videos not in VIDEO_CHOICES:
+            raise RunError(
+                f"--videos must be one of {', '.join(VIDEO_CHOICES)}, got {self.videos!r}"
+            )
+        if self.videos is not None and not self.save_artifacts:
+            raise RunError(
+                "--videos go into the trials' artefact folders: drop --no-save-artifacts"
+            )
+        if self.backend not in BACKENDS:
+            raise RunError(f"--backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.ray_address is not None and self.backend != "ray":
+            raise RunError("--address is the Ray cluster's: give it with --backend ray")
+        if self.trials < 1:
+            raise RunError(f"--trials must be at least 1, got {self.trials}")
+        if self.workers < 0:
+            raise RunError(f"--workers must be 0 (in this process) or more, got {self.workers}")
+        if not self.methods:
+            raise RunError("no methods given: e.g. --methods gpd,gpd+completion")
+        try:
+            check_benchmark_seed(self.seed)
+        except ValueError as exc:
+            raise RunError(f"--seed: {exc}") from None
