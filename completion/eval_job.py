@@ -104,12 +104,56 @@ def _fmt(metric: str, value: float) -> str:
     )
 
 
+# One split's per-object means, (method, object_id) -> metric -> value (per_object), and its
+# means over objects, method -> metric -> value (mean_over_objects).
+_ObjectMeans = dict[tuple[str, str], dict[str, float]]
+_MethodMeans = dict[str, dict[str, float]]
+
+_TITLE = (
+    "# Completion, Table I style (seen = holdout views of training objects, "
+    "unseen = holdout models)"
+)
+_ABOUT = (
+    "Completion on the simulator's data, metrics in the partial's normalised frame (GT and "
+    "proposal mapped with the partial's T_p, S_p), mean over objects of the per-object mean. "
+    "F@0.01: threshold 0.01 normalised units = 1% of the partial's max radius (sub-mm to "
+    "~1.5 mm here), so the observed points themselves (none) score well on it. Proposals: "
+    "none = the 2048-point partial; mirror = mirrored + observed; network = 6144 predicted + "
+    "2048 observed (the paper's PC)."
+)
+# The cells of the per-object tables, "/"-separated.
+_OBJECT_CELL = ("cd_l2_x1000", "fscore_0.01", *ACCURACY_FIELDS[1:])
+_CSV_FIELDS = (
+    "split",
+    "object_id",
+    "method",
+    *METRICS,
+    "cd_l2_x1000_median",
+    "n_views",
+    "n_objects",
+)
+
+
 def write_table(out: Path, command: str) -> Path:
     """table.md + table.csv in `out` from out/rows/*.csv (the splits that have rows; at least one,
     FileNotFoundError otherwise); `command` (this step's) joins the rows' commands in the header.
     Returns table.md."""
-    objects: dict[str, dict] = {}
-    means: dict[str, dict] = {}
+    objects, means, commands = _read_splits(out)
+    # The methods of the first split, in METHODS order, make every table's columns.
+    methods = [m for m in METHODS if m in next(iter(means.values()))]
+    lines = _summary_lines(means, methods, [*commands, command])
+    for split in means:
+        lines += _per_object_lines(split, objects[split], means[split], methods)
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    _write_csv(out / "table.csv", commands, _csv_rows(objects, means, methods))
+    return out / "table.md"
+
+
+def _read_splits(out: Path) -> tuple[dict[str, _ObjectMeans], dict[str, _MethodMeans], list[str]]:
+    """The per-object means and the means over objects of each split (in SPLITS order) that has
+    rows files in out/rows, and the rows' commands, each once, in reading order."""
+    objects: dict[str, _ObjectMeans] = {}
+    means: dict[str, _MethodMeans] = {}
     commands: list[str] = []
     for split in SPLITS:
         rows: list[dict] = []
@@ -122,35 +166,30 @@ def write_table(out: Path, command: str) -> Path:
             means[split] = mean_over_objects(objects[split])
     if not means:
         raise FileNotFoundError(f"no {out}/rows/<split>__*.csv: run the rows step first")
-    splits = list(means)
-    methods = [m for m in METHODS if m in means[splits[0]]]
-    header = (
-        "Completion on the simulator's data, metrics in the partial's normalised frame (GT and "
-        "proposal mapped with the partial's T_p, S_p), mean over objects of the per-object mean. "
-        "F@0.01: threshold 0.01 normalised units = 1% of the partial's max radius (sub-mm to "
-        "~1.5 mm here), so the observed points themselves (none) score well on it. Proposals: "
-        "none = the 2048-point partial; mirror = mirrored + observed; network = 6144 predicted + "
-        "2048 observed (the paper's PC)."
-    )
+    return objects, means, list(dict.fromkeys(commands))
+
+
+def _summary_lines(
+    means: dict[str, _MethodMeans], methods: list[str], commands: list[str]
+) -> list[str]:
+    """Title, commands, the mean table (a row per method, a column per split and metric), the
+    medians and the network against each baseline."""
     lines = [
-        "# Completion, Table I style (seen = holdout views of training objects, "
-        "unseen = holdout models)",
+        _TITLE,
         "",
-        header,
+        _ABOUT,
         "",
         "Commands:",
         "",
-        *[f"    {c}" for c in dict.fromkeys(commands)],
-        f"    {command}",
+        *[f"    {c}" for c in commands],
         "",
         "| Method | "
-        + " | ".join(f"{SPLITS[s]} {METRIC_NAMES[m]}" for s in splits for m in METRICS)
+        + " | ".join(f"{SPLITS[s]} {METRIC_NAMES[m]}" for s in means for m in METRICS)
         + " |",
-        "|---|" + "---|" * (len(splits) * len(METRICS)),
+        "|---|" + "---|" * (len(means) * len(METRICS)),
     ]
-    csv_rows = []
     for method in methods:
-        cells = [_fmt(m, means[s][method][m]) for s in splits for m in METRICS]
+        cells = [_fmt(m, means[s][method][m]) for s in means for m in METRICS]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     lines += [
         "",
@@ -158,61 +197,84 @@ def write_table(out: Path, command: str) -> Path:
         + "; ".join(
             f"{SPLITS[s]}: "
             + ", ".join(f"{m} {means[s][m]['cd_l2_x1000_median']:.2f}" for m in methods)
-            for s in splits
+            for s in means
         ),
+        "",
+        "Network vs baselines, mean L2 CD x1000 (lower is better):",
+        "",
     ]
-    lines += ["", "Network vs baselines, mean L2 CD x1000 (lower is better):", ""]
     if "network" in methods:
-        for s in splits:
-            net = means[s]["network"]["cd_l2_x1000"]
-            for base in ("none", "mirror"):
-                if base in means[s]:
-                    b = means[s][base]["cd_l2_x1000"]
-                    lines.append(
-                        f"- {SPLITS[s]}: network {net:.2f} vs {base} {b:.2f} "
-                        f"({100.0 * (b - net) / b:+.1f}% {'better' if net < b else 'WORSE'})"
-                    )
-    for s in splits:
-        n_obj = int(means[s][methods[0]]["n_objects"])
-        lines += [
-            "",
-            f"## Per object, {SPLITS[s]} ({n_obj} objects), L2 CD x1000 / F@0.01 / "
-            "p90 mm / coverage@5mm",
-            "",
-        ]
-        lines.append("| Object | views | " + " | ".join(methods) + " |")
-        lines.append("|---|---|" + "---|" * len(methods))
-        for obj in sorted({o for (_, o) in objects[s]}):
-            vals = [objects[s].get((m, obj)) for m in methods]
-            n = int(vals[0]["n_views"]) if vals[0] else 0
-            cells = [
-                " / ".join(
-                    _fmt(m, v[m]) for m in ("cd_l2_x1000", "fscore_0.01", *ACCURACY_FIELDS[1:])
+        lines += _network_vs_baselines(means)
+    return lines
+
+
+def _network_vs_baselines(means: dict[str, _MethodMeans]) -> list[str]:
+    """One line per split and baseline (none, mirror) that has rows: the network's mean L2 CD
+    against the baseline's."""
+    lines = []
+    for s in means:
+        net = means[s]["network"]["cd_l2_x1000"]
+        for base in ("none", "mirror"):
+            if base in means[s]:
+                b = means[s][base]["cd_l2_x1000"]
+                lines.append(
+                    f"- {SPLITS[s]}: network {net:.2f} vs {base} {b:.2f} "
+                    f"({100.0 * (b - net) / b:+.1f}% {'better' if net < b else 'WORSE'})"
                 )
-                if v
-                else "-"
-                for v in vals
-            ]
-            lines.append(f"| {obj} | {n} | " + " | ".join(cells) + " |")
-            for m, v in zip(methods, vals, strict=True):
-                if v:
-                    csv_rows.append({"split": s, "object_id": obj, "method": m, **v})
+    return lines
+
+
+def _object_ids(objects: _ObjectMeans) -> list[str]:
+    """The objects of one split, in table order."""
+    return sorted({o for (_, o) in objects})
+
+
+def _per_object_lines(
+    split: str,
+    objects: _ObjectMeans,
+    means: _MethodMeans,
+    methods: list[str],
+) -> list[str]:
+    """One split's per-object table: a row per object, a column per method ("-" where the
+    method has no rows for that object)."""
+    n_obj = int(means[methods[0]]["n_objects"])
+    lines = [
+        "",
+        f"## Per object, {SPLITS[split]} ({n_obj} objects), L2 CD x1000 / F@0.01 / "
+        "p90 mm / coverage@5mm",
+        "",
+        "| Object | views | " + " | ".join(methods) + " |",
+        "|---|---|" + "---|" * len(methods),
+    ]
+    for obj in _object_ids(objects):
+        vals = [objects.get((m, obj)) for m in methods]
+        n = int(vals[0]["n_views"]) if vals[0] else 0
+        cells = [" / ".join(_fmt(m, v[m]) for m in _OBJECT_CELL) if v else "-" for v in vals]
+        lines.append(f"| {obj} | {n} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _csv_rows(
+    objects: dict[str, _ObjectMeans], means: dict[str, _MethodMeans], methods: list[str]
+) -> list[dict]:
+    """table.csv's rows: per split, each (object, method) that has rows, then each method's
+    means over objects (object_id MEAN)."""
+    rows = []
+    for s in means:
+        for obj in _object_ids(objects[s]):
+            for m in methods:
+                if v := objects[s].get((m, obj)):
+                    rows.append({"split": s, "object_id": obj, "method": m, **v})
         for m in methods:
-            csv_rows.append({"split": s, "object_id": "MEAN", "method": m, **means[s][m]})
-    (out / "table.md").write_text("\n".join(lines) + "\n")
-    with (out / "table.csv").open("w", newline="") as f:
-        for c in dict.fromkeys(commands):
+            rows.append({"split": s, "object_id": "MEAN", "method": m, **means[s][m]})
+    return rows
+
+
+def _write_csv(path: Path, commands: list[str], rows: list[dict]) -> None:
+    """The rows under a header of the rows' commands (one "# " line each)."""
+    with path.open("w", newline="") as f:
+        for c in commands:
             f.write(f"# {c}\n")
-        fields = [
-            "split",
-            "object_id",
-            "method",
-            *METRICS,
-            "cd_l2_x1000_median",
-            "n_views",
-            "n_objects",
-        ]
-        writer = csv.DictWriter(f, fieldnames=fields)
+        writer = csv.DictWriter(f, fieldnames=_CSV_FIELDS)
         writer.writeheader()
-        writer.writerows(csv_rows)
-    return out / "table.md"
+        writer.writerows(rows)
