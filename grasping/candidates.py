@@ -175,18 +175,64 @@ def candidates_at(
     samples may be split into chunks (processed in any order) and the results concatenated.
     tree: a cKDTree of cloud.points_world, when the caller has one.
     """
-    counts = CandidateCounts()
     geo = _SearchGeometry.build(hand, settings)
-    n_samples = len(sample_index)
-    if n_samples == 0:
-        return HandCandidates.empty(), counts
-    normal, binormal, curv_axis = local_frames(cloud, sample_index, settings.frame_radius_m, tree)
+    if len(sample_index) == 0:
+        return HandCandidates.empty(), CandidateCounts()
     centres = cloud.points_world[sample_index]
+    axes = _sample_axes(cloud, sample_index, settings.frame_radius_m, tree)
+    cos, sin = _orientations(settings.num_orientations)
+    smp, orient, base_u, offset, width, tallies = _search(
+        cloud, centres, axes, cos, sin, hand, settings, geo
+    )
+    counts = _search_counts(len(sample_index), settings, tallies)
+    if len(smp) == 0:
+        return HandCandidates.empty(), counts
+    width = width + settings.width_margin_m
+    approach, closing = _rotated(axes[smp], cos[orient], sin[orient])
+    base = centres[smp] + base_u[:, None] * approach + offset[:, None] * closing
+    frames = np.stack([approach, closing, axes[smp, 2]], axis=2)
+    ok = _feasible(base, approach, frames, width, hand, settings, counts)
+    # By sample index, then orientation, then position in sample_index (for repeated indices).
+    kept = np.flatnonzero(ok)
+    kept = kept[np.lexsort((smp[kept], orient[kept], sample_index[smp[kept]]))]
+    cands = HandCandidates(
+        base_world=base[kept],
+        frames_world=frames[kept],
+        width_m=width[kept],
+        sample_index=sample_index[smp[kept]],
+    )
+    counts.kept = len(cands)
+    return cands, counts
+
+
+def _sample_axes(
+    cloud: Cloud, sample_index: np.ndarray, radius_m: float, tree: cKDTree | None
+) -> np.ndarray:
+    """(S, 3, 3): rows normal, binormal and hand axis of each sample's local frame."""
+    normal, binormal, curv_axis = local_frames(cloud, sample_index, radius_m, tree)
     # Rotations about the curvature axis keep the hand axis fixed: axis = -curvature axis.
-    hand_axis = -curv_axis
+    return np.stack([normal, binormal, -curv_axis], axis=1)
+
+
+def _orientations(num_orientations: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos, sin (O,) of the hand rotations about its axis: O angles from -pi/2, pi/O apart."""
+    angles = -np.pi / 2 + np.arange(num_orientations) * np.pi / num_orientations
+    return np.cos(angles), np.sin(angles)
+
+
+def _search(
+    cloud: Cloud,
+    centres: np.ndarray,
+    axes: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    hand: HandGeometry,
+    settings: CandidateSettings,
+    geo: _SearchGeometry,
+) -> tuple:
+    """grasping.hand_search.search_hands at each sample (centres, axes) in each orientation (cos,
+    sin), with the limits and lateral bins of this hand and search."""
     half = np.array([geo.reach_plane, geo.reach_plane, hand.hand_height / 2])
-    angles = -np.pi / 2 + np.arange(settings.num_orientations) * np.pi / settings.num_orientations
-    cos, sin = np.cos(angles), np.sin(angles)
     half_a, half_outer = hand.aperture / 2, hand.outer_diameter / 2
     edges, finger_tab, gap_tab = _lateral_bins(geo.offsets, half_a, half_outer)
     limits = np.array(
@@ -201,10 +247,10 @@ def candidates_at(
             half_a,
         ]
     )
-    smp, orient, base_u, offset, width, tallies = search_hands(
+    return search_hands(
         np.ascontiguousarray(cloud.points_world, dtype=np.float64),
         np.ascontiguousarray(centres, dtype=np.float64),
-        np.ascontiguousarray(np.stack([normal, binormal, hand_axis], axis=1)),
+        np.ascontiguousarray(axes),
         half,
         geo.reach_plane**2,
         cos,
@@ -215,25 +261,46 @@ def candidates_at(
         gap_tab,
         geo.offsets,
     )
-    counts.samples = n_samples
-    counts.hands_tested = n_samples * settings.num_orientations * settings.num_placements
-    counts.rejected_palm_collision = int(tallies[0])
-    counts.rejected_finger_collision = int(tallies[1])
-    counts.rejected_empty_closing = int(tallies[2])
-    counts.hands_feasible = int(tallies[3])
-    if len(smp) == 0:
-        return HandCandidates.empty(), counts
-    width = width + settings.width_margin_m
-    c, s = cos[orient][:, None], sin[orient][:, None]
-    approach = -(c * normal[smp] + s * binormal[smp])
-    closing = -s * normal[smp] + c * binormal[smp]
+
+
+def _search_counts(
+    n_samples: int, settings: CandidateSettings, tallies: np.ndarray
+) -> CandidateCounts:
+    """The counts of the search (search_hands' tallies); the filters' counts are still 0."""
+    return CandidateCounts(
+        samples=n_samples,
+        hands_tested=n_samples * settings.num_orientations * settings.num_placements,
+        rejected_palm_collision=int(tallies[0]),
+        rejected_finger_collision=int(tallies[1]),
+        rejected_empty_closing=int(tallies[2]),
+        hands_feasible=int(tallies[3]),
+    )
+
+
+def _rotated(axes: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Approach and closing direction (H, 3) of hands rotated by (cos, sin) (H,) about the hand
+    axis of their sample's frame (axes (H, 3, 3)); at angle 0 the approach is -normal."""
+    c, s = cos[:, None], sin[:, None]
+    normal, binormal = axes[:, 0], axes[:, 1]
+    return -(c * normal + s * binormal), -s * normal + c * binormal
+
+
+def _feasible(
+    base: np.ndarray,
+    approach: np.ndarray,
+    frames: np.ndarray,
+    width: np.ndarray,
+    hand: HandGeometry,
+    settings: CandidateSettings,
+    counts: CandidateCounts,
+) -> np.ndarray:
+    """(H,) bool: the collision-free hands that also pass the aperture, approach and table
+    filters; each filter's count (of the hands it is the first to reject) goes into counts."""
     ok = np.isfinite(width) & (width <= hand.max_aperture)
     counts.rejected_aperture = int((~ok).sum())
     bad_approach = _bad_approach(approach, settings)
     counts.rejected_approach = int((ok & bad_approach).sum())
     ok &= ~bad_approach
-    base = centres[smp] + base_u[:, None] * approach + offset[:, None] * closing
-    frames = np.stack([approach, closing, hand_axis[smp]], axis=2)
     if settings.table_z is not None:
         lowest = _lowest_hand_z(base, frames, hand)
         if settings.arm_body is not None:
@@ -241,17 +308,7 @@ def candidates_at(
         low = ok & (lowest < settings.table_z + settings.table_clearance_m)
         counts.rejected_table = int(low.sum())
         ok &= ~low
-    # By sample index, then orientation, then position in sample_index (for repeated indices).
-    kept = np.flatnonzero(ok)
-    kept = kept[np.lexsort((smp[kept], orient[kept], sample_index[smp[kept]]))]
-    cands = HandCandidates(
-        base_world=base[kept],
-        frames_world=frames[kept],
-        width_m=width[kept],
-        sample_index=sample_index[smp[kept]],
-    )
-    counts.kept = len(cands)
-    return cands, counts
+    return ok
 
 
 def _bad_approach(approach: np.ndarray, settings: CandidateSettings) -> np.ndarray:
