@@ -6,29 +6,25 @@ written once, from the benchmark, into --clouds-dir):
         --objects all --poses 2 --runs 3
 
 Clouds: for each object and pose 0..--poses-1 of seed 0, the benchmark's partial cloud
-(benchmark.sim.world.World.snapshot(...).perception.object_cloud) and, with --merged, the merged
-cloud
-of gpd+completion, as .npz (`points` (N, 3) world m, `camera` (3,) world m); an existing folder is
-reused. The detector runs in-process with torch limited to one thread, as in a `bench run` worker,
-with the benchmark's settings (DetectorConfig with the table plane z = 0, the shipped LeNet,
+(benchmark.sim.views.benchmark_views) and, with --merged, the merged cloud of gpd+completion, as
+.npz (`points` (N, 3) world m, `camera` (3,) world m); an existing folder is reused. The
+detector runs in-process with torch limited to one thread, as in a `bench run` worker, with the
+benchmark's settings (DetectorConfig with the table plane z = 0, the shipped LeNet,
 cnn_dtype auto)."""
 
 from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
+
+from _revision import package_at  # (this script's folder is on sys.path)
 
 from benchmark.run.threads import limit_threads
 
 STAGES = ("preprocess", "candidates", "images", "scoring")
-
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def _parse() -> argparse.Namespace:
@@ -44,51 +40,23 @@ def _parse() -> argparse.Namespace:
     return parser.parse_args()
 
 
-def _old_package(rev: str) -> Path:
-    """grasping/ at `rev` as the package old_grasping in a temporary folder (imports renamed)."""
-    root = Path(tempfile.mkdtemp(prefix="old_grasping-"))
-    package = root / "old_grasping"
-    names = subprocess.run(
-        ["git", "ls-tree", "-r", "--name-only", rev, "grasping/"],
-        cwd=REPO,
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout.split()
-    for name in names:
-        blob = subprocess.run(
-            ["git", "show", f"{rev}:{name}"], cwd=REPO, check=True, capture_output=True
-        ).stdout
-        target = package / Path(name).relative_to("grasping")
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if name.endswith(".py"):
-            blob = blob.replace(b"from grasping.", b"from old_grasping.")
-            blob = blob.replace(b"import grasping.", b"import old_grasping.")
-        target.write_bytes(blob)
-    return root
-
-
 def _write_clouds(folder: Path, objects: str, poses: int, merged: bool) -> None:
     """The benchmark's clouds as .npz files (see the module docstring)."""
     import numpy as np
 
     from benchmark.methods.registry import CompletionContext, resolve_method
-    from benchmark.sim.world import World, WorldConfig, resolve_and_build, resolve_objects
+    from benchmark.sim.views import benchmark_views
 
     folder.mkdir(parents=True, exist_ok=True)
     completer = resolve_method("gpd+completion").completer_factory if merged else None
-    for spec in resolve_objects(objects):
-        _, built = resolve_and_build(spec.id)
-        with World(built, WorldConfig()) as world:
-            for pose in range(poses):
-                cloud = world.snapshot(pose, 0).perception.object_cloud
-                points = np.asarray(cloud.points_world, float)
-                camera = np.asarray(cloud.camera_pos_world, float)
-                np.savez(folder / f"{spec.id}_{pose}_partial.npz", points=points, camera=camera)
-                if completer is not None:
-                    context = CompletionContext(camera, np.random.default_rng(pose), None, None)
-                    out = completer(context)(points).merged_world
-                    np.savez(folder / f"{spec.id}_{pose}_merged.npz", points=out, camera=camera)
+    for view in benchmark_views(objects, range(poses), seed=0):
+        points, camera = view.points_world, view.camera_pos_world
+        stem = f"{view.spec.id}_{view.pose_index}"
+        np.savez(folder / f"{stem}_partial.npz", points=points, camera=camera)
+        if completer is not None:
+            context = CompletionContext(camera, np.random.default_rng(view.pose_index), None, None)
+            out = completer(context)(points).merged_world
+            np.savez(folder / f"{stem}_merged.npz", points=out, camera=camera)
 
 
 def _scored_candidates(module, cfg, classifier, points, camera):  # noqa: ANN001, ANN202
@@ -109,7 +77,13 @@ def main() -> None:
     limit_threads(1)
     if not any(args.clouds_dir.glob("*.npz")):
         _write_clouds(args.clouds_dir, args.objects, args.poses, args.merged)
-    sys.path.insert(0, str(_old_package(args.baseline_rev)))
+    with package_at(args.baseline_rev, "grasping", "old_grasping") as root:
+        sys.path.insert(0, str(root))
+        _compare(args)
+
+
+def _compare(args: argparse.Namespace) -> None:
+    """Old and new detector on every cloud: bit-exactness, then the timed rounds (printed)."""
     import numpy as np
     import old_grasping.detector as old
     import torch

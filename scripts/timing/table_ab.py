@@ -4,10 +4,11 @@ interleaved (old, new, old, new, ...), each into a fresh folder; per-trial ratio
     python scripts/timing/table_ab.py --baseline-rev d15134f --rounds 2 \
         --report results/benchmark/timing_ab.md
 
-The baseline runs from a temporary `git worktree` of --baseline-rev (same venv; its own code on
-PYTHONPATH), so both sides build the same hull cache and load the same weights. Reports each run's
-wall time and, over every (trial, round), the median ratio new/old of t_detection_s,
-t_execution_s and t_total_s, and whether the rows (every column but the timings) are identical.
+The baseline runs from --baseline-rev's files in a temporary folder (_revision.tree_at; same venv,
+its own code on PYTHONPATH), so both sides build the same hull cache and load the same weights.
+Reports each run's wall time and, over every (trial, round), the median ratio new/old of
+t_detection_s, t_execution_s and t_total_s, and whether the rows (every column but the timings)
+are identical.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from _revision import REPO, tree_at  # (this script's folder is on sys.path)
 
-REPO = Path(__file__).resolve().parents[2]
 KEY = ["object_id", "pose_index", "seed", "method"]
 RATIOS = ("t_detection_s", "t_execution_s", "t_total_s")
 
@@ -48,16 +49,10 @@ def main() -> None:
     parser.add_argument("--report", type=Path, default=None)
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="table_ab-"))
-    old_tree = work / "baseline"
-    subprocess.run(
-        ["git", "worktree", "add", "-f", "-q", str(old_tree), args.baseline_rev],
-        cwd=REPO,
-        check=True,
-    )
     walls: dict[str, list[float]] = {"old": [], "new": []}
     ratios: dict[str, list[float]] = {c: [] for c in RATIOS}
     identical = []
-    try:
+    with tree_at(args.baseline_rev) as old_tree:
         for i in range(args.rounds):
             runs = {}
             for side, tree in (("old", old_tree), ("new", REPO)):
@@ -77,8 +72,6 @@ def main() -> None:
             o, n = (f.set_index(KEY) for f in (old, new))
             for c in RATIOS:
                 ratios[c] += list((n[c].astype(float) / o[c].astype(float)).dropna())
-    finally:
-        subprocess.run(["git", "worktree", "remove", "--force", str(old_tree)], cwd=REPO)
     command = "python scripts/timing/table_ab.py " + " ".join(sys.argv[1:])
     lines = [
         f"# Whole-table A/B: {args.baseline_rev} vs this checkout",
