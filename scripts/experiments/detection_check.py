@@ -6,7 +6,7 @@ Run: python scripts/experiments/detection_check.py --poses 10 --seed 0 --scorer 
      python scripts/experiments/detection_check.py --poses 1 --seed 0 --scorer cnn --threads 2 \
          --out results/detection_check_cnn
 
-Per (object, pose): settle, observe and segment (World.snapshot), then run the full detector
+Per (object, pose): settle, observe and segment (benchmark_views), then run the full detector
 (the benchmark's DetectorConfig: 500 samples, the table plane; --scorer cnn = the shipped LeNet)
 on the segmented cloud.
 The check passes when every cloud yields at least one collision-free candidate within the
@@ -45,42 +45,37 @@ def main() -> None:
     limit_threads(args.threads)
     import torch
 
-    from assets.ycb.build import build_object
     from benchmark.methods.registry import detector_config
-    from benchmark.sim.world import World, WorldConfig, resolve_objects
+    from benchmark.sim.views import benchmark_views
     from grasping.detector import detect
 
     torch.set_num_threads(args.threads)
     # The benchmark's own detector settings (table plane included), with the chosen scorer.
     cfg = dataclasses.replace(detector_config(), scorer=args.scorer)
     rows = []
-    for spec in resolve_objects(args.objects):
-        with World(build_object(spec), WorldConfig()) as world:
-            for pose in range(args.poses):
-                snap = world.snapshot(pose, args.seed)
-                cloud = snap.perception.object_cloud
-                res = detect(cloud.points_world, cloud.camera_pos_world, cfg)
-                d = res.diagnostics
-                rows.append(
-                    {
-                        "object": spec.name,
-                        "pose": pose,
-                        "points": len(cloud.points_world),
-                        "samples": d.samples,
-                        "feasible": d.kept,
-                        "grasps": len(res.grasps),
-                        "best_score": res.grasps[0].score if res.grasps else float("nan"),
-                        **{s: res.timings[s] for s in STAGES},
-                        "total_s": sum(res.timings.values()),
-                        "reason": d.reason or snap.message,
-                    }
-                )
-                r = rows[-1]
-                print(
-                    f"{spec.name} pose {pose}: {r['points']} pts, {r['feasible']} feasible, "
-                    f"{r['total_s']:.2f} s {r['reason']}",
-                    flush=True,
-                )
+    for view in benchmark_views(args.objects, range(args.poses), args.seed):
+        res = detect(view.points_world, view.camera_pos_world, cfg)
+        d = res.diagnostics
+        rows.append(
+            {
+                "object": view.spec.name,
+                "pose": view.pose_index,
+                "points": len(view.points_world),
+                "samples": d.samples,
+                "feasible": d.kept,
+                "grasps": len(res.grasps),
+                "best_score": res.grasps[0].score if res.grasps else float("nan"),
+                **{s: res.timings[s] for s in STAGES},
+                "total_s": sum(res.timings.values()),
+                "reason": d.reason or view.snapshot.message,
+            }
+        )
+        r = rows[-1]
+        print(
+            f"{r['object']} pose {r['pose']}: {r['points']} pts, {r['feasible']} feasible, "
+            f"{r['total_s']:.2f} s {r['reason']}",
+            flush=True,
+        )
     _write(args, rows, cfg, os.getloadavg()[0])
 
 

@@ -13,10 +13,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from assets.ycb.build import build_object
-from assets.ycb.catalog import load_catalog
 from benchmark.results.files import markdown_table
-from benchmark.sim.world import World, WorldConfig
+from benchmark.sim.views import benchmark_views
+from benchmark.sim.world import WorldConfig
 
 MIN_POINTS = 500
 MIN_IOU = 0.9
@@ -33,22 +32,20 @@ def main() -> int:
 
     config = WorldConfig(noise=args.noise)
     rows = []
-    for spec in load_catalog().select(args.objects):
-        with World(build_object(spec, None, config.build), config) as world:
-            for pose in range(args.poses):
-                snap = world.snapshot(pose, args.seed)
-                rows.append(
-                    {
-                        "object": spec.name,
-                        "pose": pose,
-                        "points": len(snap.perception.object_cloud),
-                        "iou": round(snap.perception.segmentation_iou, 4),
-                        "settle_s": round(snap.settle.time_s, 3),
-                        "perception_ms": round(1000 * snap.timings_s["perception_total"], 1),
-                        "message": snap.message,
-                    }
-                )
-                print(rows[-1], flush=True)
+    for view in benchmark_views(args.objects, range(args.poses), args.seed, config):
+        snap = view.snapshot
+        rows.append(
+            {
+                "object": view.spec.name,
+                "pose": view.pose_index,
+                "points": len(snap.perception.object_cloud),
+                "iou": round(snap.perception.segmentation_iou, 4),
+                "settle_s": round(snap.settle.time_s, 3),
+                "perception_ms": round(1000 * snap.timings_s["perception_total"], 1),
+                "message": snap.message,
+            }
+        )
+        print(rows[-1], flush=True)
     table = pd.DataFrame(rows)
     table["ok"] = (table["points"] > MIN_POINTS) & (table["iou"] >= MIN_IOU)
     args.out.parent.mkdir(parents=True, exist_ok=True)

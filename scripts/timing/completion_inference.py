@@ -3,7 +3,7 @@
 Usage (MENAGERIE_ROOT, YCB_ROOT, MUJOCO_GL=egl set as for `bench`):
   python scripts/timing/completion_inference.py --threads 1,2 --runs 15 \
       --objects mustard_bottle,drill_box --out results/completion/inference.md --note "..."
-Clouds: the benchmark's own segmented wrist-camera cloud of each object (World.snapshot, pose 0,
+Clouds: the benchmark's own segmented wrist-camera cloud of each object (benchmark_views, pose 0,
 seed 0: what `bench run` feeds the completer). Per config and torch thread count, the median of
 --runs calls of
 - network: the forward pass alone on that cloud's normalised 2048-point FPS sample (eval mode,
@@ -50,14 +50,9 @@ def _median_ms(fn: Callable[[], object], runs: int) -> float:
 
 def _clouds(selector: str) -> dict[str, np.ndarray]:
     """object name -> segmented cloud (N, 3) world frame, pose 0, seed 0."""
-    from assets.ycb.build import build_object
-    from benchmark.sim.world import World, WorldConfig, resolve_objects
+    from benchmark.sim.views import benchmark_views
 
-    clouds = {}
-    for spec in resolve_objects(selector):
-        with World(build_object(spec), WorldConfig()) as world:
-            clouds[spec.name] = world.snapshot(0, 0).perception.object_cloud.points_world
-    return clouds
+    return {view.spec.name: view.points_world for view in benchmark_views(selector, [0], seed=0)}
 
 
 def _completers() -> dict[str, tuple[str, NetworkCompleter]]:

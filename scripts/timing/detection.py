@@ -5,7 +5,7 @@ Run (with MENAGERIE_ROOT, YCB_ROOT and MUJOCO_GL=egl set):
         --out results/detection_bench
 
 Clouds: for each benchmark object (--objects, default the ten) and pose 0..K-1 of --seed, the
-segmented partial cloud of benchmark.sim.world.World.snapshot, as the benchmark sees it.
+segmented partial cloud, as the benchmark sees it (benchmark.sim.views.benchmark_views).
 Detector: the benchmark's own settings (benchmark.methods.detector_config(): the shipped trained
 LeNet, the table plane) with --samples samples and the CNN in --dtype.
 Setups "TxW": T torch threads and W worker processes (DetectorConfig.workers: the samples are
@@ -81,19 +81,15 @@ def _parse() -> argparse.Namespace:
 
 def _clouds(selector: str, poses: int, seed: int) -> list[tuple[str, int, np.ndarray, np.ndarray]]:
     """(object name, pose, points_world (N, 3), camera_pos_world (3,)) of every non-empty cloud."""
-    from assets.ycb.build import build_object
-    from benchmark.sim.world import World, WorldConfig, resolve_objects
+    from benchmark.sim.views import benchmark_views
 
     out = []
-    for spec in resolve_objects(selector):
-        with World(build_object(spec), WorldConfig()) as world:
-            for pose in range(poses):
-                snap = world.snapshot(pose, seed)
-                cloud = snap.perception.object_cloud
-                if len(cloud.points_world) == 0:
-                    print(f"{spec.name} pose {pose}: skipped, {snap.message}", flush=True)
-                    continue
-                out.append((spec.name, pose, cloud.points_world, cloud.camera_pos_world))
+    for view in benchmark_views(selector, range(poses), seed):
+        name, pose = view.spec.name, view.pose_index
+        if len(view.points_world) == 0:
+            print(f"{name} pose {pose}: skipped, {view.snapshot.message}", flush=True)
+            continue
+        out.append((name, pose, view.points_world, view.camera_pos_world))
     return out
 
 

@@ -14,10 +14,8 @@ import statistics
 
 import numpy as np
 
-from assets.ycb.build import build_object
-from assets.ycb.catalog import load_catalog
 from benchmark.perception.pipeline import perceive
-from benchmark.sim.world import World
+from benchmark.sim.views import benchmark_views
 
 STAGES = ("render_depth", "sensor_model", "cloud", "segmentation")
 
@@ -30,18 +28,17 @@ def main() -> None:
     args = parser.parse_args()
 
     samples: dict[str, list[float]] = {k: [] for k in (*STAGES, "total")}
-    for spec in load_catalog().select(args.objects):
-        with World(build_object(spec)) as world:
-            for pose in range(args.poses):
-                world.snapshot(pose, seed=0)  # settle once; render the same state again below
-                for repeat in range(args.repeats):
-                    rng = np.random.default_rng([pose, repeat])
-                    obs = world.camera.observe(world.scene.data, world.scene.object_geom_ids, rng)
-                    perception = perceive(obs, world.config.segmentation, rng)
-                    timings = {**obs.timings_s, **perception.timings_s}
-                    for k in STAGES:
-                        samples[k].append(timings[k])
-                    samples["total"].append(sum(timings[k] for k in STAGES))
+    # Each view is settled once; its world renders the same state again below.
+    for view in benchmark_views(args.objects, range(args.poses), seed=0):
+        world = view.world
+        for repeat in range(args.repeats):
+            rng = np.random.default_rng([view.pose_index, repeat])
+            obs = world.camera.observe(world.scene.data, world.scene.object_geom_ids, rng)
+            perception = perceive(obs, world.config.segmentation, rng)
+            timings = {**obs.timings_s, **perception.timings_s}
+            for k in STAGES:
+                samples[k].append(timings[k])
+            samples["total"].append(sum(timings[k] for k in STAGES))
     print(f"{platform.processor() or platform.machine()}, {len(samples['total'])} frames, 848x480")
     for k, values in samples.items():
         print(f"{k:14s} median {1000 * statistics.median(values):7.1f} ms")
