@@ -22,7 +22,8 @@ import trimesh
 
 from benchmark.methods import CompletionContext, Method, default_detector
 from benchmark.results.trials import read_trials
-from benchmark.run.runner import RunConfig, run_benchmark
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
 from benchmark.sim.scene import SceneConfig
 from completion.completer import CompletionResult, validate_points
 

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmark.results.trials import read_trials
-from benchmark.run.runner import RunConfig, run_benchmark
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
 from grasping.grasp import Grasp
 
 MAX_OPENING_M = 0.085  # the Robotiq 2F-85's stroke

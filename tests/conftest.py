@@ -74,7 +74,8 @@ FILMED_METHODS = ("gpd", "nograsp=conftest:no_grasp_method")
 def filmed_run(tmp_path_factory) -> Path:
     """`bench run --videos all` of jello pose 0 with gpd (a success) and the no-grasp plug-in
     (a failure), in this process: real physics and rendering, artefacts and videos saved."""
-    from benchmark.run.runner import RunConfig, run_benchmark
+    from benchmark.run.config import RunConfig
+    from benchmark.run.runner import run_benchmark
 
     out = tmp_path_factory.mktemp("filmed")
     config = RunConfig(objects="jello", trials=1, methods=FILMED_METHODS, workers=0, videos="all")

@@ -20,7 +20,8 @@ import pytest
 from conftest import start_run_and_wait_for_a_row
 
 from benchmark.results.trials import TIMING_COLUMNS, read_trials
-from benchmark.run.runner import RunConfig, run_benchmark
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
 from benchmark.run.scheduling import Job
 
 ray = pytest.importorskip("ray")

@@ -12,7 +12,8 @@ from pathlib import Path
 
 from benchmark.methods.registry import Method, default_detector
 from benchmark.results.trials import COLUMNS, TrialLog, drop_trials, read_rows
-from benchmark.run.runner import RunConfig, run_benchmark
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
 
 MARKER_ENV = "SIM3DSGRASP_TEST_CRASH_MARKER"
 FLAKY = f"flaky={__name__}:crash_once_method"

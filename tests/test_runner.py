@@ -27,7 +27,8 @@ from benchmark.methods.registry import (
 from benchmark.results.files import read_ply
 from benchmark.results.run_folder import RunError
 from benchmark.results.trials import COLUMNS, TIMING_COLUMNS, read_trials
-from benchmark.run.runner import RunConfig, run_benchmark
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
 from benchmark.viz.show import show_trials
 
 REPO = Path(__file__).resolve().parents[1]
@@ -251,14 +252,14 @@ def test_oracle_noise_has_the_given_sigma() -> None:
 
 
 def test_a_changed_checkpoint_refuses_to_resume_its_method(tmp_path: Path) -> None:
-    from benchmark.run.runner import _check_compatible
+    from benchmark.results.run_json import check_compatible
 
     before = {"fingerprint": {}, "artefacts_sha256": {"m": {"a.pt": "1" * 64}}}
-    _check_compatible(before, {}, {"m": {"a.pt": "1" * 64}, "new": {"b.pt": "2" * 64}})
+    check_compatible(before, {}, {"m": {"a.pt": "1" * 64}, "new": {"b.pt": "2" * 64}})
     with pytest.raises(RunError, match="a.pt \\(used by m\\) changed"):
-        _check_compatible(before, {}, {"m": {"a.pt": "3" * 64}})
+        check_compatible(before, {}, {"m": {"a.pt": "3" * 64}})
     with pytest.raises(RunError, match="now loads"):
-        _check_compatible(before, {}, {"m": {"b.pt": "2" * 64}})
+        check_compatible(before, {}, {"m": {"b.pt": "2" * 64}})
 
 
 def test_bad_plug_ins_checkpoints_and_folders_are_one_line_errors(tmp_path: Path) -> None:

@@ -17,7 +17,8 @@ from PIL import Image
 from benchmark.cli.main import main
 from benchmark.results.run_folder import artifact_dir
 from benchmark.results.trials import TIMING_COLUMNS, read_trials
-from benchmark.run.runner import RunConfig, run_benchmark
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
 
 KEY = ["object_id", "pose_index", "seed", "method"]
 JELLO = "009_gelatin_box"

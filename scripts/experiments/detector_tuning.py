@@ -33,7 +33,8 @@ from benchmark.methods.registry import (
     detector_config,
 )
 from benchmark.results.trials import read_trials
-from benchmark.run.runner import RunConfig, run_benchmark
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
 from grasping.detector import GPDDetector
 
 # Non-benchmark YCB objects of different shapes (boxes, cans, a bottle, a cup, a clamp, a ball).

@@ -23,7 +23,8 @@ from pathlib import Path
 from benchmark.report.timing import stage_table
 from benchmark.results.files import markdown_table
 from benchmark.results.trials import read_trials
-from benchmark.run.runner import RunConfig, run_benchmark
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
 
 
 def main() -> None:
