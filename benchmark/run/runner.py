@@ -143,7 +143,12 @@ def _job_rows(
         methods = [resolve_method(specs[n], config.detector) for n in names]
         artefacts = out_dir if config.save_artifacts else None
         runner = TrialRunner(
-            built[job.object_id], methods, config.world, artefacts, config.videos, config.execution
+            built[job.object_id],
+            methods,
+            config.world,
+            artefacts,
+            videos=config.videos,
+            execution=config.execution,
         )
     except Exception as exc:  # recorded per trial, the run goes on
         message = f"{type(exc).__name__}: {exc}"

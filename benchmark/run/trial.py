@@ -94,6 +94,7 @@ class TrialRunner:
         methods: Sequence[Method],
         world_config: WorldConfig | None = None,
         run_dir: Path | None = None,
+        *,
         videos: VideoChoice | None = None,
         video_config: VideoConfig | None = None,
         execution: ExecutionConfig | None = None,
