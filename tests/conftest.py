@@ -73,7 +73,7 @@ FILMED_METHODS = ("gpd", "nograsp=conftest:no_grasp_method")
 @pytest.fixture(scope="session")
 def filmed_run(tmp_path_factory) -> Path:
     """`bench run --videos all` of jello pose 0 with gpd (a success) and the no-grasp plug-in
-    (a failure), in this process: real physics and rendering, artefacts and videos saved."""
+    (a failure), in this process: real physics and rendering, artifacts and videos saved."""
     from benchmark.run.config import RunConfig
     from benchmark.run.runner import run_benchmark
 

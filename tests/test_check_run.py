@@ -26,7 +26,7 @@ def test_a_complete_run_has_no_problems(run_copy: Path, capsys) -> None:
     assert "all outputs present and parsed" in capsys.readouterr().out
 
 
-def test_missing_and_duplicated_trials_and_lost_artefacts_are_named(run_copy: Path, capsys) -> None:
+def test_missing_and_duplicated_trials_and_lost_artifacts_are_named(run_copy: Path, capsys) -> None:
     lines = (run_copy / "trials.csv").read_text().splitlines(keepends=True)
     (run_copy / "trials.csv").write_text("".join([*lines, lines[1]]))
     assert "trials.csv has duplicate trials" in run_folder_problems(run_copy)
@@ -34,9 +34,9 @@ def test_missing_and_duplicated_trials_and_lost_artefacts_are_named(run_copy: Pa
     problems = run_folder_problems(run_copy)
     assert any("expected" in p for p in problems), problems
     (artifact_dir(run_copy, "009_gelatin_box", 0) / "partial.ply").unlink()
-    assert any("artefacts of 009_gelatin_box pose 0" in p for p in run_folder_problems(run_copy))
-    assert run_folder_problems(run_copy, artefacts=False) == [
-        p for p in problems if "artefacts" not in p
+    assert any("artifacts of 009_gelatin_box pose 0" in p for p in run_folder_problems(run_copy))
+    assert run_folder_problems(run_copy, artifacts=False) == [
+        p for p in problems if "artifacts" not in p
     ]
     assert main(["check", str(run_copy)]) == 1
     assert "bench check: trials.csv has" in capsys.readouterr().err

@@ -1,5 +1,5 @@
 """`bench run --backend ray` on a local Ray cluster (loopback only): the pool rule on Ray actors
-with fake trials (a killed actor process costs one trial; artefacts travel with the rows), the same
+with fake trials (a killed actor process costs one trial; artifacts travel with the rows), the same
 trials.csv as the local backend, and a resume after the driver is killed. Skipped without Ray
 (pip install 'sim3dsgrasp[ray]'; CI installs it)."""
 
@@ -102,7 +102,7 @@ def connected(cluster: str):
     ray.shutdown()  # this process's connection only
 
 
-def test_a_killed_actor_costs_one_trial_and_artefacts_reach_the_driver(connected, tmp_path):
+def test_a_killed_actor_costs_one_trial_and_artifacts_reach_the_driver(connected, tmp_path):
     from benchmark.run.ray_backend import run_on_ray
 
     methods = ("gpd", "segv", "kill", "oracle")

@@ -207,9 +207,9 @@ def own_checkpoint() -> Method:
 def test_own_checkpoint_plug_in(tmp_path: Path) -> None:
     method = resolve_method(f"paper={__name__}:own_checkpoint")
     assert method.name == "paper" and method.completer_factory is not None
-    method.check_artefacts()  # the shipped checkpoint exists
+    method.check_files()  # the shipped checkpoint exists
     with pytest.raises(MethodError, match="missing.pt"):
-        network_method("x", tmp_path / "missing.pt").check_artefacts()
+        network_method("x", tmp_path / "missing.pt").check_files()
 
 
 def test_benchmark_seeds_exclude_the_data_seeds() -> None:
@@ -268,7 +268,7 @@ def test_bad_plug_ins_checkpoints_and_folders_are_one_line_errors(tmp_path: Path
     truncated = tmp_path / "model.pt"
     truncated.write_bytes(COMPLETION_CHECKPOINT.read_bytes()[:1000])
     with pytest.raises(MethodError, match="does not load.*truncated"):
-        network_method("mine", truncated).check_artefacts()
+        network_method("mine", truncated).check_files()
     with pytest.raises(RunError, match="cannot create it"):
         run_benchmark(Path("/proc/no/such/run"), _config(methods=("gpd",)), progress=False)
 

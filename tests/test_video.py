@@ -148,7 +148,7 @@ def test_the_render_model_is_a_lighter_copy_and_the_physics_model_is_untouched(y
         np.testing.assert_array_equal(light.mesh_facenum[on_object], model.mesh_facenum[on_object])
 
 
-def test_videos_need_the_artefact_folders() -> None:
+def test_videos_need_the_artifact_folders() -> None:
     from benchmark.results.run_folder import RunError
 
     with pytest.raises(RunError, match="drop --no-save-artifacts"):

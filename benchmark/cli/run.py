@@ -73,7 +73,7 @@ def add_run(sub: Subparsers) -> None:
         choices=("all", "failures"),
         default=None,
         help="film every trial (all) or keep only the failures' videos: <method>.mp4 in each "
-        "trial's artefact folder (a few seconds of CPU per filmed trial; outcomes unchanged)",
+        "trial's artifact folder (a few seconds of CPU per filmed trial; outcomes unchanged)",
     )
     run.add_argument(
         "--retry-errors",
@@ -176,10 +176,10 @@ def add_check(sub: Subparsers) -> None:
         "--trials", type=int, default=None, help="poses per object expected (default: run.json's)"
     )
     check.add_argument(
-        "--no-artefacts",
-        dest="artefacts",
+        "--no-artifacts",
+        dest="artifacts",
         action="store_false",
-        help="do not expect per-trial artefacts (a run made with --no-save-artifacts)",
+        help="do not expect per-trial artifacts (a run made with --no-save-artifacts)",
     )
     check.set_defaults(func=_cmd_check)
 
@@ -187,7 +187,7 @@ def add_check(sub: Subparsers) -> None:
 def _cmd_check(args: argparse.Namespace) -> int:
     from benchmark.results.check import run_folder_problems
 
-    found = run_folder_problems(args.run, args.trials, args.artefacts)
+    found = run_folder_problems(args.run, args.trials, args.artifacts)
     for line in found:
         print(f"bench check: {line}", file=sys.stderr)
     if found:

@@ -79,7 +79,7 @@ ORACLE_PREDICTED = 6144
 
 
 class MethodError(UserError, ValueError):
-    """A method spec that cannot be resolved, or a method whose artefact is missing."""
+    """A method spec that cannot be resolved, or a method whose file is missing."""
 
 
 @dataclass(frozen=True)
@@ -109,26 +109,26 @@ class Method:
     """A named pipeline: completer_factory (None: detect on the partial cloud) + detector.
 
     detector_factory() is called once per worker process; completer_factory(context) once per
-    trial. artefacts: files the method needs -> the command that makes them (checked up front).
+    trial. files: the files the method needs -> the command that makes them (checked up front).
     """
 
     name: str
     detector_factory: Callable[[], Detector]
     completer_factory: CompleterFactory | None = None
     description: str = ""
-    artefacts: dict[str, str] = field(default_factory=dict)
+    files: dict[str, str] = field(default_factory=dict)
 
-    def check_artefacts(self) -> None:
+    def check_files(self) -> None:
         """Raise MethodError naming each missing file and the command that makes it, or a torch
         file (.pt) that does not load (truncated, or not a checkpoint), before any trial runs."""
         missing = [
             f"{path} (make it with: {cmd})"
-            for path, cmd in self.artefacts.items()
+            for path, cmd in self.files.items()
             if not Path(path).is_file()
         ]
         if missing:
             raise MethodError(f"method {self.name!r} needs missing files: " + "; ".join(missing))
-        for path, cmd in self.artefacts.items():
+        for path, cmd in self.files.items():
             if Path(path).suffix == ".pt":
                 _check_loads(self.name, Path(path), cmd)
 
@@ -433,10 +433,10 @@ def sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def artefact_hashes(method: Method) -> dict[str, str]:
-    """sha256 of the files `method` loads (its artefacts and the shipped classifier weights of
+def file_hashes(method: Method) -> dict[str, str]:
+    """sha256 of the files `method` loads (its artifacts and the shipped classifier weights of
     the shared detector): path (relative to the repo when inside it) -> hash."""
-    paths = [classifier_weights(), *map(Path, method.artefacts)]
+    paths = [classifier_weights(), *map(Path, method.files)]
     present = [p for p in paths if p is not None and p.is_file()]
     return {
         str(p.relative_to(PACKAGES_ROOT) if p.is_relative_to(PACKAGES_ROOT) else p): sha256(p)

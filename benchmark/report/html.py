@@ -3,9 +3,9 @@
 Table IV with the Wilson intervals and the McNemar column (the numbers of summary.md: this module
 gets them from benchmark.report.tables, never recomputes them), an object x method grid coloured by
 success rate whose cells list their trials when clicked (reason, executed rank, score, completion
-accuracy, thumbnails of the saved artefacts and the video where there is one), filters by reason
+accuracy, thumbnails of the saved artifacts and the video where there is one), filters by reason
 and method, and the timing report. Inline CSS and JS, no server, no CDN: it opens from file://;
-artefacts are relative links, so the folder can be moved or zipped as a whole.
+artifacts are relative links, so the folder can be moved or zipped as a whole.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class PairedTest(Protocol):
     p_value: float
 
 
-def _artefact_files(runs: Mapping[int, Path], out_dir: Path) -> dict[str, list[str]]:
+def _artifact_files(runs: Mapping[int, Path], out_dir: Path) -> dict[str, list[str]]:
     """'seed/object_id/pose' -> file names in that trial folder, as links relative to out_dir
     (one directory walk per run: no per-trial stat calls)."""
     found: dict[str, list[str]] = {}
@@ -235,7 +235,7 @@ def report_html(
     timing_md: str | None,
 ) -> str:
     """The page's text. summary / table / tests: benchmark.report.tables's summarize, table_iv (with
-    intervals) and paired_tests of `trials`; files: _artefact_files."""
+    intervals) and paired_tests of `trials`; files: _artifact_files."""
     fields = [f for f in TRIAL_FIELDS if f in trials.columns]
     accuracy = [f for f in ACCURACY_FIELDS if f in fields]
     rows = trials[fields].copy()
@@ -277,11 +277,11 @@ def report_html(
 <h2 id="title">Trials</h2>
 <div id="filters">reason <select id="reason"><option value="*">all</option>{reason_options}
 </select> {method_boxes} <button id="show-all">all cells</button></div>
-<p><small>Artefacts: the trial's video (<code>bench run --videos</code>), its <code>bench
+<p><small>Artifacts: the trial's video (<code>bench run --videos</code>), its <code>bench
 show</code> figure where one was made, and links to the saved files (depth.png is 16-bit mm).
 </small></p>
 <div class="scroll"><table id="trials"><thead><tr><th>object</th><th>pose</th><th>seed</th>
-<th>method</th><th>outcome</th><th>executed rank</th><th>score</th><th>artefacts</th>{acc_heads}
+<th>method</th><th>outcome</th><th>executed rank</th><th>score</th><th>artifacts</th>{acc_heads}
 <th>message</th></tr></thead><tbody id="trial-rows"></tbody></table></div></div></div>
 <h2>Timing</h2>
 <div class="scroll">{timing}</div>
@@ -301,7 +301,7 @@ def write_html_report(
     objects: Sequence[tuple[str, str]],
     runs: Mapping[int, Path] | None = None,
 ) -> Path:
-    """out_dir/report.html; runs: seed -> run folder whose trials/ hold the artefacts (None: the
+    """out_dir/report.html; runs: seed -> run folder whose trials/ hold the artifacts (None: the
     trials of out_dir itself, under each seed of `trials`)."""
     out_dir = Path(out_dir)
     if runs is None:
@@ -314,7 +314,7 @@ def write_html_report(
         trials,
         methods,
         objects,
-        _artefact_files(runs, out_dir),
+        _artifact_files(runs, out_dir),
         f"sim3dsgrasp run: {out_dir.resolve().name}",
         timing.read_text() if timing.is_file() else None,
     )

@@ -326,7 +326,7 @@ def write_report(
 ) -> pd.DataFrame:
     """summary.csv, summary.md, summary.png and report.html (benchmark.report.html: the same
     numbers, browsable; with out_dir's timing.md when there is one) of `trials` into out_dir;
-    runs: seed -> the run folder holding that seed's artefacts (None: out_dir). Returns the
+    runs: seed -> the run folder holding that seed's artifacts (None: out_dir). Returns the
     summary."""
     from benchmark.report.html import write_html_report
 

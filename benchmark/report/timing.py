@@ -4,7 +4,7 @@ Per stage (t_* columns of trials.csv): the median per run of it and the summed s
 perception run once per pose and are shared by its methods (counted once per pose); completion
 counts only the trials of methods with a completer. Share = a stage's summed seconds over the
 run's worker-seconds (wall time x workers, summed over the invocations that filled the folder);
-what is left is worker start, imports, World compiles, restoring states and writing artefacts.
+what is left is worker start, imports, World compiles, restoring states and writing artifacts.
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ def timing_markdown(
             f"invocations: {worker_s:.0f} worker-seconds.",
             "",
             "Median s is per run of the stage; share = the stage's summed seconds over the "
-            "worker-seconds (the rest: worker start, imports, World compiles, artefacts). Settle "
+            "worker-seconds (the rest: worker start, imports, World compiles, artifacts). Settle "
             "and perception run once per pose, shared by its methods.",
             "",
             markdown_table(stage_table(trials, worker_s), index=False),

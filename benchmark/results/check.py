@@ -3,8 +3,8 @@
 Checks (not the success rates): run.json says "complete"; trials.csv has this version's columns
 and one row per (object, pose, seed, method) of run.json (N poses per object when given, else
 run.json's), none of them `error`; summary.csv has an Avg row per method; summary.md has the Table
-IV header; summary.png is a PNG; report.html has the grid and its data; each trial's artefacts
-(grasps .json, partial.ply, depth.png) exist and parse, when the run saved artefacts. CI runs it
+IV header; summary.png is a PNG; report.html has the grid and its data; each trial's artifacts
+(grasps .json, partial.ply, depth.png) exist and parse, when the run saved artifacts. CI runs it
 on its smoke benchmark.
 """
 
@@ -22,7 +22,7 @@ from benchmark.results.trials import COLUMNS, KEY_COLUMNS, read_trials
 
 
 def run_folder_problems(
-    run: Path, trials_per_object: int | None = None, artefacts: bool = True
+    run: Path, trials_per_object: int | None = None, artifacts: bool = True
 ) -> list[str]:
     """Everything wrong with the run folder `run`, one line each ([] = complete and parsed)."""
     run = Path(run)
@@ -53,8 +53,8 @@ def run_folder_problems(
         for r in errors[[*KEY_COLUMNS, "message"]].itertuples(index=False)
     ]
     found += _report_problems(run, methods)
-    if artefacts:
-        found += _artefact_problems(run, sorted(expected))
+    if artifacts:
+        found += _artifact_problems(run, sorted(expected))
     return found
 
 
@@ -73,7 +73,7 @@ def _report_problems(run: Path, methods: list[str]) -> list[str]:
     return found
 
 
-def _artefact_problems(run: Path, trials: list[tuple[str, int, int, str]]) -> list[str]:
+def _artifact_problems(run: Path, trials: list[tuple[str, int, int, str]]) -> list[str]:
     found = []
     for o, p, _, m in trials:
         pose_dir = artifact_dir(run, o, p)
@@ -82,5 +82,5 @@ def _artefact_problems(run: Path, trials: list[tuple[str, int, int, str]]) -> li
             read_ply(pose_dir / "partial.ply")
             Image.open(pose_dir / "depth.png").load()
         except (OSError, ValueError) as exc:
-            found.append(f"artefacts of {o} pose {p} {m}: {exc}")
+            found.append(f"artifacts of {o} pose {p} {m}: {exc}")
     return found

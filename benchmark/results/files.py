@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 from PIL import Image
 
-# zlib level of the artefact PNGs: level 1 encodes a 848x480 depth image in 16 ms instead of 79 ms
+# zlib level of the artifact PNGs: level 1 encodes a 848x480 depth image in 16 ms instead of 79 ms
 # (the default 6) for 14% more bytes; the pixels are the same (lossless either way).
 PNG_COMPRESS_LEVEL = 1
 

@@ -1,9 +1,9 @@
-"""The layout of a run folder: its file names and where a trial's artefacts go.
+"""The layout of a run folder: its file names and where a trial's artifacts go.
 
 run.json     versions, seed, command line, method file hashes, configs, wall time
 trials.csv   one row per trial (benchmark.results.trials)
 summary.*    timing.md, report.html: the reports (benchmark.report)
-trials/<object_id>/<pose>/   a trial's artefacts for `bench show` (depth, clouds, grasps)
+trials/<object_id>/<pose>/   a trial's artifacts for `bench show` (depth, clouds, grasps)
 """
 
 from __future__ import annotations

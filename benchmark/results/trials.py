@@ -82,7 +82,7 @@ class TrialRow:
         return {c: _cell(getattr(self, c)) for c in COLUMNS}
 
     def to_dict(self) -> dict[str, Any]:
-        """column -> value ("" where not measured), for a trial's JSON artefact."""
+        """column -> value ("" where not measured), for a trial's JSON artifact."""
         return {c: "" if getattr(self, c) is None else getattr(self, c) for c in COLUMNS}
 
     def replace(self, **columns: Any) -> TrialRow:

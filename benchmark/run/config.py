@@ -27,7 +27,7 @@ class RunConfig:
     the YCB, build-cache and user-object folders. backend: "local" (worker processes; workers 0 =
     in this process) or "ray" (benchmark.run.ray_backend: workers = Ray actors, 0 = one per CPU
     of the cluster at ray_address, a new local one when None). videos: "all" / "failures" films
-    those trials into their artefact folders (needs save_artifacts; changes no outcome, so it is
+    those trials into their artifact folders (needs save_artifacts; changes no outcome, so it is
     not part of the fingerprint). retry_errors: the trials whose rows are `error` are run again
     and their rows replaced (every other finished trial is kept)."""
 
@@ -53,7 +53,7 @@ class RunConfig:
             )
         if self.videos is not None and not self.save_artifacts:
             raise RunError(
-                "--videos go into the trials' artefact folders: drop --no-save-artifacts"
+                "--videos go into the trials' artifact folders: drop --no-save-artifacts"
             )
         if self.backend not in BACKENDS:
             raise RunError(f"--backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")

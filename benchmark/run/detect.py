@@ -59,9 +59,9 @@ class NoObjectCloudError(RuntimeError):
 
 def load_method(spec: str | Method) -> Method:
     """The Method of a `bench run --methods` spec (NAME or NAME=module:factory; a Method as is),
-    its artefacts checked (MethodError naming the command that makes a missing one)."""
+    its artifacts checked (MethodError naming the command that makes a missing one)."""
     method = spec if isinstance(spec, Method) else resolve_method(spec)
-    method.check_artefacts()
+    method.check_files()
     return method
 
 

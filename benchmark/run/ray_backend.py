@@ -1,8 +1,8 @@
 """The Ray backend of `bench run` (`--backend ray [--address ADDR]`): the same jobs, on Ray actors.
 
-The driver (the `bench run` process) stays the only writer of trials.csv and of the artefacts: an
+The driver (the `bench run` process) stays the only writer of trials.csv and of the artifacts: an
 actor runs one job at a time into a temporary folder of its own node and returns, with each
-trial's row, the artefact files that trial wrote, so a cluster needs no shared filesystem. One call
+trial's row, the artifact files that trial wrote, so a cluster needs no shared filesystem. One call
 per row: `begin(job)` returns the job's first row, `next_row()` each further one, None at the end.
 A dead actor (a segfaulting trial, a killed process, a lost node) surfaces as a Ray error on the
 call that was running, and benchmark.run.scheduling decides what it costs, exactly as for the local
@@ -27,7 +27,7 @@ from assets.errors import UserError
 from benchmark.run.scheduling import Assignment, Job, JobRows, LostRow, Row, Scheduler
 
 INSTALL_HINT = "the Ray backend needs Ray: pip install 'sim3dsgrasp[ray]'"
-# A row and the artefact files (path relative to the run folder -> bytes) its trial wrote.
+# A row and the artifact files (path relative to the run folder -> bytes) its trial wrote.
 RowWithFiles = tuple[Row, dict[str, bytes]]
 
 
@@ -36,7 +36,7 @@ class RayUnavailableError(UserError, RuntimeError):
 
 
 class TrialActor:
-    """One Ray actor: a worker that runs jobs into its own temporary artefact folder."""
+    """One Ray actor: a worker that runs jobs into its own temporary artifact folder."""
 
     def __init__(self, make_job_rows: Callable[[Path], JobRows], setup: Callable[[], None]):
         setup()
@@ -123,7 +123,7 @@ def run_on_ray(
     out_dir: Path | None,
     setup: Callable[[], None],
 ) -> int:
-    """Run `jobs` on `actors` Ray actors; `emit` gets every row in this process and the artefact
+    """Run `jobs` on `actors` Ray actors; `emit` gets every row in this process and the artifact
     files are written under out_dir (None: dropped). Returns the number of actors that died."""
     remote = ray.remote(num_cpus=1, max_restarts=0)(TrialActor)
     book = Scheduler(jobs, emit, lost_row)

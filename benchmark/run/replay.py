@@ -87,7 +87,7 @@ def replay_trial(
     .webp) and compare the outcome with the trial's row. ReplayError for bad input."""
     from assets.ycb.build import build_object
     from assets.ycb.catalog import load_catalog
-    from benchmark.methods.registry import artefact_hashes, resolve_method
+    from benchmark.methods.registry import file_hashes, resolve_method
 
     t0 = time.perf_counter()
     run_dir, out = Path(run_dir), check_video_path(out)
@@ -109,7 +109,7 @@ def replay_trial(
     resolved = resolve_method(specs[method], config.detector)
     # The fingerprint includes what the machine decides too (the detector's bfloat16 path).
     fix = "it cannot be replayed here: that needs the same configuration and CPU features"
-    check_compatible(meta, fingerprint(config), {method: artefact_hashes(resolved)}, fix)
+    check_compatible(meta, fingerprint(config), {method: file_hashes(resolved)}, fix)
     spec = load_catalog(paths.ycb_root, objects_dir).resolve(object_name)
     recorded = _recorded_row(run_dir, (spec.id, pose_index, config.seed, method))
 

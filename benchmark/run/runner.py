@@ -39,7 +39,7 @@ import pandas as pd
 
 from assets.ycb.build import BuiltObject
 from assets.ycb.catalog import ObjectSpec
-from benchmark.methods.registry import Method, artefact_hashes, method_name, resolve_method
+from benchmark.methods.registry import Method, file_hashes, method_name, resolve_method
 from benchmark.results.files import write_json
 from benchmark.results.run_folder import RUN_JSON, TRIALS_CSV, RunError
 from benchmark.results.run_json import (
@@ -141,12 +141,12 @@ def _job_rows(
     specs = {method_name(s): s for s in config.methods}
     try:
         methods = [resolve_method(specs[n], config.detector) for n in names]
-        artefacts = out_dir if config.save_artifacts else None
+        artifacts = out_dir if config.save_artifacts else None
         runner = TrialRunner(
             built[job.object_id],
             methods,
             config.world,
-            artefacts,
+            artifacts,
             videos=config.videos,
             execution=config.execution,
         )
@@ -222,10 +222,10 @@ def _dispatch(
     if ray is not None:
         from benchmark.run.ray_backend import run_on_ray
 
-        artefacts = out_dir if config.save_artifacts else None
+        artifacts = out_dir if config.save_artifacts else None
         rows_into = functools.partial(_job_rows_into, config=config, built=built)
         return run_on_ray(
-            ray, jobs, workers, rows_into, emit, lost_row, artefacts, setup=limit_threads
+            ray, jobs, workers, rows_into, emit, lost_row, artifacts, setup=limit_threads
         )
     if config.workers == 0:
         return _run_in_process(jobs, job_rows, emit)
@@ -235,7 +235,7 @@ def _dispatch(
 def _job_rows_into(
     out_dir: Path, config: RunConfig, built: dict[str, BuiltObject]
 ) -> Callable[[Job], Iterator[TrialRow]]:
-    """A Ray actor's job runner, writing artefacts into its own out_dir."""
+    """A Ray actor's job runner, writing artifacts into its own out_dir."""
     return functools.partial(_job_rows, config=config, built=built, out_dir=out_dir)
 
 
@@ -278,7 +278,7 @@ def run_benchmark(
     out_dir = Path(out_dir)
     methods = [resolve_method(s, config.detector) for s in config.methods]
     for method in methods:
-        method.check_artefacts()
+        method.check_files()
     if config.videos is not None:
         from benchmark.viz.video import check_video_path
 
@@ -315,7 +315,7 @@ class _Run:
         self.names = [m.name for m in methods]
         self.previous = read_run_json(out_dir)
         self.fingerprint = fingerprint(config)
-        hashes = {m.name: artefact_hashes(m) for m in methods}
+        hashes = {m.name: file_hashes(m) for m in methods}
         if self.previous:
             check_compatible(self.previous, self.fingerprint, hashes)
             warn_other_versions(out_dir, self.previous.get("versions", {}))
@@ -337,6 +337,8 @@ class _Run:
             "backend": config.backend,
             "seed": config.seed,
             "fingerprint": self.fingerprint,
+            # The sha256 of each method's files (the key keeps its first spelling: committed run
+            # folders and their resumes read it).
             "artefacts_sha256": {**self.previous.get("artefacts_sha256", {}), **hashes},
             "versions": versions(),
             "invocations": self.previous.get("invocations", 0) + 1,

@@ -1,5 +1,5 @@
 """One trial: settled scene -> observation -> segmentation -> [completion] -> detection (top 5)
--> execution of the first feasible grasp -> one CSV row (and, optionally, artefacts for `show`).
+-> execution of the first feasible grasp -> one CSV row (and, optionally, artifacts for `show`).
 
 All methods of one (object, pose, seed) start from the SAME settled state: the scene is settled
 and observed once, its MjData is saved with mj_copyData and restored before each method, so a
@@ -40,7 +40,7 @@ from grasping.grasp import Grasp
 if TYPE_CHECKING:  # the video module (and its renderer) is loaded only by runs that film
     from benchmark.viz.video import TrialFilm, TrialVideo, VideoConfig
 
-# `bench run --videos`: which trials get a video in their artefact folder.
+# `bench run --videos`: which trials get a video in their artifact folder.
 VideoChoice = Literal["all", "failures"]
 VIDEO_CHOICES: tuple[str, ...] = ("all", "failures")
 
@@ -99,9 +99,9 @@ class TrialRunner:
         video_config: VideoConfig | None = None,
         execution: ExecutionConfig | None = None,
     ) -> None:
-        """run_dir: where per-trial artefacts go (run_dir/trials/...); None = none saved.
+        """run_dir: where per-trial artifacts go (run_dir/trials/...); None = none saved.
         videos: with run_dir, film every trial ("all") or keep the failures' videos only
-        ("failures") as <method>.mp4 beside the artefacts; None = no renderer is ever made."""
+        ("failures") as <method>.mp4 beside the artifacts; None = no renderer is ever made."""
         if videos is not None and videos not in VIDEO_CHOICES:
             raise ValueError(f"videos must be one of {VIDEO_CHOICES} or None, got {videos!r}")
         self.spec = built.spec
@@ -170,7 +170,7 @@ class TrialRunner:
                 yield self._row(pose_index, seed, name, reason="error", message=_error_message(exc))
 
     def _run_filmed(self, prepared: Prepared, name: str) -> TrialRow:
-        """run_method with a video into the trial's artefact folder (kept per self.videos)."""
+        """run_method with a video into the trial's artifact folder (kept per self.videos)."""
         assert self.run_dir is not None
         out = artifact_dir(self.run_dir, self.spec.id, prepared.pose_index)
         path = out / f"{safe_name(name)}.mp4"
@@ -260,7 +260,7 @@ class TrialRunner:
             message=message,
         )
 
-    # --- artefacts for `bench show` ------------------------------------------------------------
+    # --- artifacts for `bench show` ------------------------------------------------------------
 
     def _save_pose(self, snap: Snapshot) -> None:
         assert self.run_dir is not None

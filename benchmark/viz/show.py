@@ -1,4 +1,4 @@
-"""`bench show`: one figure per trial of a run, from the artefacts `bench run` saved.
+"""`bench show`: one figure per trial of a run, from the artifacts `bench run` saved.
 
 Reads DIR/trials/<object_id>/<pose>/: depth.png (16-bit mm), partial.ply, pose.json and, per
 method, <method>.json (the row, the top-5 grasps, the execution) and <method>.predicted.ply (the
@@ -136,12 +136,12 @@ def show_trials(
     run_dir: Path, object_id: str, pose_index: int, methods: list[str] | None = None
 ) -> list[Path]:
     """Figures of every method (or `methods`) at one pose of a run: written next to the
-    artefacts as show_<method>.png; returns their paths."""
+    artifacts as show_<method>.png; returns their paths."""
     pose_dir = artifact_dir(Path(run_dir), object_id, pose_index)
     if not pose_dir.is_dir():
         raise ShowError(
             f"{pose_dir} not found: run `bench run` with this object and at least "
-            f"{pose_index + 1} trials (artefacts on, the default) into {run_dir} first"
+            f"{pose_index + 1} trials (artifacts on, the default) into {run_dir} first"
         )
     if methods is None:
         meta = json.loads((Path(run_dir) / "run.json").read_text())

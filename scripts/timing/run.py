@@ -63,7 +63,7 @@ def main() -> None:
         f"load average {load_before:.1f} before, {load_after:.1f} after, {os.cpu_count()} cores.",
         "",
         "Share = the stage's summed wall time over (run wall time x workers); the rest is worker "
-        "start, imports, World compiles, restoring states and writing artefacts.",
+        "start, imports, World compiles, restoring states and writing artifacts.",
         "",
         markdown_table(stage_table(trials, wall * args.workers), index=False),
         "",

@@ -3,7 +3,7 @@ method's predicted points that free-space carving (completion.visibility) remove
 
 Usage: python scripts/tools/carve_stats.py --run results/benchmark [--method gpd+completion]
 
-Reads the artefacts `bench run` saves per pose (trials/<object>/<pose>/depth.png, pose.json and
+Reads the artifacts `bench run` saves per pose (trials/<object>/<pose>/depth.png, pose.json and
 <method>.predicted.ply; the camera intrinsics are the D430 model's), and applies the carving of
 `gpd+completion+carve` (1 cm tolerance, table plane z = 0) to the method's predicted points.
 """
