@@ -23,8 +23,9 @@ from benchmark.methods.registry import (
 from benchmark.results.run_folder import artifact_dir, safe_name
 from benchmark.run.detect import CloudFileError, read_cloud, run_detect_job
 from benchmark.run.trial import TrialRunner
+from benchmark.sim.objects import resolve_and_build
 from benchmark.sim.scene import SceneConfig
-from benchmark.sim.world import World, resolve_and_build
+from benchmark.sim.world import World
 from grasping.detector import GPDDetector
 
 TABLE_Z = SceneConfig().table_top_z

@@ -9,7 +9,8 @@ from scipy.spatial import cKDTree
 from assets.ycb.build import load_visual_mesh
 from assets.ycb.mesh import sample_surface
 from benchmark.sim.ground_truth import object_surface_points
-from benchmark.sim.world import World, resolve_and_build
+from benchmark.sim.objects import resolve_and_build
+from benchmark.sim.world import World
 
 
 @pytest.fixture(scope="module")

@@ -131,7 +131,8 @@ def test_replay_bad_input_is_one_line(filmed_run: Path, tmp_path: Path, capsys) 
 def test_the_render_model_is_a_lighter_copy_and_the_physics_model_is_untouched(ycb_root) -> None:
     import mujoco
 
-    from benchmark.sim.world import World, resolve_and_build
+    from benchmark.sim.objects import resolve_and_build
+    from benchmark.sim.world import World
     from benchmark.viz.video import lighter_meshes
 
     _, built = resolve_and_build("jello")

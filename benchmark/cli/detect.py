@@ -123,7 +123,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         run_cloud_detect_job,
         run_detect_job,
     )
-    from benchmark.sim.world import resolve_and_build
+    from benchmark.sim.objects import resolve_and_build
 
     _check_detect_flags(args)
     try:

@@ -53,7 +53,7 @@ def add_grasp(sub: Subparsers) -> None:
 
 def _cmd_grasp(args: argparse.Namespace) -> int:
     from benchmark.execution.executor import run_grasp_job
-    from benchmark.sim.world import resolve_and_build
+    from benchmark.sim.objects import resolve_and_build
 
     _, built = resolve_and_build(args.object, data_paths(args))
     result = run_grasp_job(built, args.pose, args.seed, grasp=args.grasp, out_dir=args.out)

@@ -31,8 +31,9 @@ from assets.ycb.catalog import required_ids
 from benchmark.methods.pipeline import completion_context, ground_truth_sampler, snapshot_cloud
 from benchmark.methods.registry import detector_config, resolve_method
 from benchmark.sim.ground_truth import object_surface_points
+from benchmark.sim.objects import resolve_and_build
 from benchmark.sim.seeding import Stage, check_data_seed, trial_rng
-from benchmark.sim.world import World, WorldConfig, resolve_and_build
+from benchmark.sim.world import World, WorldConfig
 from grasping.antipodal import AntipodalSettings, antipodal_labels
 from grasping.candidates import HandCandidates
 from grasping.detector import DetectorConfig, candidate_images, propose, subset

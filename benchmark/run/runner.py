@@ -60,7 +60,7 @@ from benchmark.run.config import RunConfig
 from benchmark.run.local_workers import run_in_workers
 from benchmark.run.scheduling import Job
 from benchmark.run.trial import TrialRunner
-from benchmark.sim.world import resolve_objects
+from benchmark.sim.objects import resolve_objects
 
 
 class RunInterrupted(Exception):

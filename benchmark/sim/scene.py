@@ -1,4 +1,5 @@
-"""The simulated world: Gen3 + 2F-85 on a table, one free object, settled by physics.
+"""The MuJoCo scene: Gen3 + 2F-85 on a table with one free object (MjModel + MjData), where the
+object starts (ObjectPose) and how it settles.
 
 World frame: origin at the robot base on the table top, +x away from the robot (the workspace is in
 front of it), +z up. The table top is the plane z = `SceneConfig.table_top_z`.

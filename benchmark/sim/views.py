@@ -13,7 +13,8 @@ import numpy as np
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import ObjectSpec
-from benchmark.sim.world import Snapshot, World, WorldConfig, resolve_objects
+from benchmark.sim.objects import resolve_objects
+from benchmark.sim.world import Snapshot, World, WorldConfig
 
 
 @dataclass(frozen=True, eq=False)

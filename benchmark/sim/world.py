@@ -1,23 +1,17 @@
-"""The simulated world of a trial: one object on the table, settled at a pose, seen from the wrist.
+"""A Scene seen from the wrist: World = the Scene of one built object + its depth camera + the
+perception pipeline, made once per object and reused across poses.
 
-World (one MJCF scene per object, reused across poses) -> Snapshot: the settled pose, the
-Observation (depth after the D430 model) and the Perception (segmented object cloud), each timed.
-Objects are looked up and built here too (resolve_objects, resolve_and_build).
+World.snapshot(pose) -> Snapshot: the settled pose, the Observation (depth after the D430 model)
+and the Perception (segmented object cloud), each timed.
 """
 
 from __future__ import annotations
 
-import contextlib
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Literal
 
-from assets import paths
-from assets.paths import DataPaths
-from assets.ycb.build import BuildParams, BuiltObject, build_object
-from assets.ycb.catalog import ObjectSpec, UnknownObjectError, load_catalog, required_ids
-from assets.ycb.download import ensure_objects
+from assets.ycb.build import BuildParams, BuiltObject
 from benchmark.perception.observation import Observation
 from benchmark.perception.pipeline import Perception, perceive
 from benchmark.perception.segmentation import SegmentationConfig
@@ -108,37 +102,3 @@ class World:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def fetch_missing(selector: str, ycb_root: Path | None = None) -> Path:
-    """Download the YCB meshes that `selector` ("all", "ycb", "user" or names) needs and the
-    folder lacks, from the official server (as mujoco-menagerie does for the robot). Returns the
-    YCB folder.
-
-    Names that are not YCB objects (the user's objects, typos) are left for the catalogue, which
-    knows the user's objects and rejects the rest with the list of valid names.
-    """
-    root = paths.ycb_root(ycb_root)
-    ids: list[str] = []
-    for part in selector.split(","):
-        with contextlib.suppress(UnknownObjectError):
-            ids += required_ids(part)
-    ensure_objects(list(dict.fromkeys(ids)), root, progress=True)
-    return root
-
-
-def resolve_objects(selector: str, paths: DataPaths = DataPaths()) -> list[ObjectSpec]:  # noqa: B008
-    """The catalogue objects of `selector` (with the user's objects.csv in paths.objects_dir,
-    default $SIM3DSGRASP_OBJECTS_DIR), fetching missing YCB meshes first."""
-    return load_catalog(fetch_missing(selector, paths.ycb_root), paths.objects_dir).select(selector)
-
-
-def resolve_and_build(
-    name: str,
-    paths: DataPaths = DataPaths(),  # noqa: B008 (frozen dataclass: immutable default)
-    params: BuildParams | None = None,
-) -> tuple[ObjectSpec, BuiltObject]:
-    """Look one object up (fetching its mesh if missing; user objects from paths.objects_dir) and
-    build or load its simulation asset."""
-    spec = load_catalog(fetch_missing(name, paths.ycb_root), paths.objects_dir).resolve(name)
-    return spec, build_object(spec, paths.cache_dir, params or BuildParams())

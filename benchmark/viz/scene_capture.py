@@ -14,7 +14,8 @@ from typing import Any, Literal
 from assets.paths import DataPaths
 from assets.ycb.catalog import ObjectSpec
 from benchmark.results.files import write_depth_png, write_json, write_ply, write_rgb_png
-from benchmark.sim.world import Snapshot, World, WorldConfig, resolve_and_build
+from benchmark.sim.objects import resolve_and_build
+from benchmark.sim.world import Snapshot, World, WorldConfig
 
 
 def capture_scene(

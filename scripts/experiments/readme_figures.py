@@ -12,7 +12,8 @@ import argparse
 from pathlib import Path
 
 from benchmark.results.files import write_rgb_png
-from benchmark.sim.world import World, resolve_and_build
+from benchmark.sim.objects import resolve_and_build
+from benchmark.sim.world import World
 from benchmark.viz.perception_figure import render_overview, save_perception_figure
 
 
