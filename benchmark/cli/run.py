@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 from assets.paths import DataPaths
 from benchmark.cli.flags import Subparsers, add_data_flags
 from benchmark.methods.names import BUILTIN_METHODS, DEFAULT_METHODS, ORACLE_PATTERN
+from benchmark.run.options import BACKENDS, VIDEO_CHOICES, default_workers
 
 
 def add_run(sub: Subparsers) -> None:
@@ -44,7 +46,7 @@ def add_run(sub: Subparsers) -> None:
     )
     run.add_argument(
         "--backend",
-        choices=("local", "ray"),
+        choices=BACKENDS,
         default="local",
         help="local worker processes (default), or a Ray cluster (pip install 'sim3dsgrasp[ray]')",
     )
@@ -70,7 +72,7 @@ def add_run(sub: Subparsers) -> None:
     )
     run.add_argument(
         "--videos",
-        choices=("all", "failures"),
+        choices=VIDEO_CHOICES,
         default=None,
         help="film every trial (all) or keep only the failures' videos: <method>.mp4 in each "
         "trial's artifact folder (a few seconds of CPU per filmed trial; outcomes unchanged)",
@@ -91,18 +93,14 @@ def _run_config_arguments(args: argparse.Namespace) -> dict:
     defaults (objects_dir None: $SIM3DSGRASP_OBJECTS_DIR or none)."""
     from benchmark.methods.registry import parse_method_specs
     from benchmark.results.run_json import resume_arguments
+    from benchmark.run.config import RunConfig
 
-    chosen = (
-        resume_arguments(args.out)
-        if args.resume
-        else {
-            "objects": "all",
-            "trials": 10,
-            "methods": DEFAULT_METHODS,
-            "seed": 0,
-            "objects_dir": None,
-        }
-    )
+    if args.resume:
+        chosen = resume_arguments(args.out)
+    else:
+        defaults = {f.name: f.default for f in dataclasses.fields(RunConfig)}
+        chosen = {k: defaults[k] for k in ("objects", "trials", "methods", "seed")}
+        chosen["objects_dir"] = None
     for key in ("objects", "trials", "seed", "objects_dir"):
         if getattr(args, key) is not None:
             chosen[key] = getattr(args, key)
@@ -122,7 +120,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         config = RunConfig(
             **chosen,
             paths=paths,
-            workers=(1 if args.backend == "local" else 0) if args.workers is None else args.workers,
+            workers=default_workers(args.backend) if args.workers is None else args.workers,
             backend=args.backend,
             ray_address=args.address,
             save_artifacts=args.save_artifacts,

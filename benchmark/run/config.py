@@ -10,12 +10,10 @@ from benchmark.execution.executor import ExecutionConfig
 from benchmark.methods.names import DEFAULT_METHODS
 from benchmark.methods.registry import detector_config
 from benchmark.results.run_folder import RunError
-from benchmark.run.trial import VIDEO_CHOICES, VideoChoice
+from benchmark.run.options import BACKENDS, VIDEO_CHOICES, VideoChoice
 from benchmark.sim.seeding import check_benchmark_seed
 from benchmark.sim.world import WorldConfig
 from grasping.detector import DetectorConfig
-
-BACKENDS = ("local", "ray")
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ import traceback
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -33,6 +33,7 @@ from benchmark.methods.registry import CompletionContext, Method
 from benchmark.results.files import write_depth_png, write_json, write_ply
 from benchmark.results.run_folder import artifact_dir, safe_name
 from benchmark.results.trials import TrialRow, one_line
+from benchmark.run.options import VIDEO_CHOICES, VideoChoice
 from benchmark.sim.world import Snapshot, World, WorldConfig
 from completion.metrics import surface_accuracy
 from grasping.grasp import Grasp
@@ -40,9 +41,6 @@ from grasping.grasp import Grasp
 if TYPE_CHECKING:  # the video module (and its renderer) is loaded only by runs that film
     from benchmark.viz.video import TrialFilm, TrialVideo, VideoConfig
 
-# `bench run --videos`: which trials get a video in their artifact folder.
-VideoChoice = Literal["all", "failures"]
-VIDEO_CHOICES: tuple[str, ...] = ("all", "failures")
 
 # Samples of the visual surface that completions are scored against (completion.metrics).
 ACCURACY_SURFACE_POINTS = 20_000
