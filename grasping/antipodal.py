@@ -35,6 +35,43 @@ class ContactStats:
     alignment_right: np.ndarray
 
 
+def jaw_contacts(
+    v: np.ndarray, v_lo: np.ndarray | float, v_hi: np.ndarray | float, settings: AntipodalSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which points touch the left / right finger when the hand closes: those within
+    contact_band_m of the lowest (v_lo) / highest (v_hi) coordinate v along the closing direction
+    (+binormal, m) of the points between the fingers."""
+    return v <= v_lo + settings.contact_band_m, v >= v_hi - settings.contact_band_m
+
+
+def _cos_cone(settings: AntipodalSettings) -> float:
+    return float(np.cos(np.deg2rad(settings.cone_deg)))
+
+
+def _both_viable(
+    viable_left: np.ndarray | int, viable_right: np.ndarray | int, settings: AntipodalSettings
+) -> np.ndarray | bool:
+    return (viable_left >= settings.min_viable) & (viable_right >= settings.min_viable)
+
+
+def is_antipodal(
+    v: np.ndarray,
+    normals_along: np.ndarray,
+    v_lo: float,
+    v_hi: float,
+    settings: AntipodalSettings = AntipodalSettings(),
+) -> bool:
+    """GPD's label for one closing hand, given its points between the fingers: their coordinates
+    v (N,) along the closing direction (m), the outward normals' components along it (N,), and the
+    jaw positions v_lo (left finger) and v_hi (right finger). `antipodal_labels` for a cloud and
+    hand candidates; this form serves planners that already hold the points in the hand frame."""
+    left, right = jaw_contacts(v, v_lo, v_hi, settings)
+    cos_cone = _cos_cone(settings)
+    viable_left = int(np.sum(left & (-normals_along >= cos_cone)))
+    viable_right = int(np.sum(right & (normals_along >= cos_cone)))
+    return bool(_both_viable(viable_left, viable_right, settings))
+
+
 def contact_stats(
     points_world: np.ndarray,
     normals_world: np.ndarray,
@@ -64,7 +101,7 @@ def contact_stats(
     np.minimum.at(v_lo, cand, v)
     np.maximum.at(v_hi, cand, v)
     along = np.einsum("mi,mi->m", normals_world[index], cands.frames_world[cand, :, 1])
-    cos_cone = np.cos(np.deg2rad(settings.cone_deg))
+    cos_cone = _cos_cone(settings)
 
     def side(is_contact: np.ndarray, alignment: np.ndarray) -> tuple[np.ndarray, ...]:
         viable = is_contact & (alignment >= cos_cone)
@@ -77,8 +114,9 @@ def contact_stats(
             align_sum / np.maximum(n_contacts, 1),
         )
 
-    n_left, w_left, a_left = side(v <= v_lo[cand] + settings.contact_band_m, -along)
-    n_right, w_right, a_right = side(v >= v_hi[cand] - settings.contact_band_m, along)
+    left, right = jaw_contacts(v, v_lo[cand], v_hi[cand], settings)
+    n_left, w_left, a_left = side(left, -along)
+    n_right, w_right, a_right = side(right, along)
     return ContactStats(n_left, n_right, w_left, w_right, a_left, a_right)
 
 
@@ -94,7 +132,7 @@ def antipodal_labels(
     Use a COMPLETE object cloud with outward normals (e.g. sampled from the mesh), as GPD does.
     """
     stats = contact_stats(points_world, normals_world, cands, hand, settings)
-    return (stats.viable_left >= settings.min_viable) & (stats.viable_right >= settings.min_viable)
+    return _both_viable(stats.viable_left, stats.viable_right, settings)
 
 
 def antipodal_scores(

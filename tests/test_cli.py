@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from benchmark.cli.main import main
+from benchmark.cli.main import build_parser, main
 
 
 def test_objects_lists_catalogue(capsys) -> None:
@@ -54,7 +54,15 @@ def test_negative_pose_is_rejected(tmp_path, capsys) -> None:
     assert "--pose" in capsys.readouterr().err
 
 
-def test_grasp_oracle_writes_result_and_frames(tmp_path, capsys) -> None:
+def test_grasp_takes_the_scripted_grasps_under_their_old_name_too() -> None:
+    for flag, expected in ((), "scripted"), (("--grasp", "oracle"), "oracle"):
+        args = build_parser().parse_args(
+            ["grasp", "--object", "jello", "--pose", "0", "--out", "o", *flag]
+        )
+        assert args.grasp == expected
+
+
+def test_grasp_scripted_writes_result_and_frames(tmp_path, capsys) -> None:
     assert main(["grasp", "--object", "jello", "--pose", "0", "--out", str(tmp_path)]) == 0
     result = json.loads((tmp_path / "result.json").read_text())
     for key in ("success", "reason", "lift_height_m", "timings_s"):

@@ -19,7 +19,7 @@ from assets.kinova_gen3.robot import (
 )
 from benchmark.execution.executor import GraspExecutor, run_grasp_job
 from benchmark.execution.ik import GraspIk, GraspPlan, Infeasible, flipped
-from benchmark.execution.scripted_grasps import oracle_grasps
+from benchmark.execution.scripted_grasps import scripted_grasps
 from benchmark.sim.ground_truth import object_surface_points
 from benchmark.sim.scene import ObjectPose, Scene
 from grasping.grasp import Grasp
@@ -145,23 +145,23 @@ def test_physics_blow_up_is_reported_unstable(box_mjcf: Path) -> None:
     assert result.detail
 
 
-def test_oracle_closes_across_the_narrow_side(box_mjcf: Path) -> None:
+def test_scripted_grasps_close_across_the_narrow_side(box_mjcf: Path) -> None:
     scene = _settled_scene(box_mjcf)
     points, normals = object_surface_points(scene, 6000, np.random.default_rng(0), "hulls")
-    grasps = oracle_grasps(points, normals, scene.config.table_top_z)
+    grasps = scripted_grasps(points, normals, scene.config.table_top_z)
     best = grasps[0]
-    assert best.rank == 0 and best.source == "oracle"
+    assert best.rank == 0 and best.source == "scripted"
     assert abs(best.closing[0]) > 0.99  # the box's 5 cm side is along world x
     assert best.width_m == pytest.approx(0.05, abs=0.003)
     assert best.approach[2] == pytest.approx(-1.0)  # top-down first
     # Nothing fits an 8 cm limit on a 12 x 12 cm block.
     wide = points.copy()
     wide[:, :2] = (wide[:, :2] - wide[:, :2].mean(axis=0)) * np.array([0.12 / 0.05, 0.12 / 0.08])
-    assert oracle_grasps(wide, normals, scene.config.table_top_z) == []
+    assert scripted_grasps(wide, normals, scene.config.table_top_z) == []
 
 
 def test_grasp_job_writes_result_and_frames(box_mjcf: Path, tmp_path: Path) -> None:
-    summary = run_grasp_job(box_mjcf, pose_index=0, seed=0, grasp="oracle", out_dir=tmp_path)
+    summary = run_grasp_job(box_mjcf, pose_index=0, seed=0, grasp="scripted", out_dir=tmp_path)
     written = json.loads((tmp_path / "result.json").read_text())
     assert written["success"] == summary["success"]
     assert {"success", "reason", "lift_height_m", "timings_s"} <= set(written)

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from grasping.antipodal import antipodal_labels, antipodal_scores, contact_stats
-from grasping.candidates import HandCandidates
+from grasping.antipodal import antipodal_labels, antipodal_scores, contact_stats, is_antipodal
+from grasping.candidates import HandCandidates, points_in_hand_box
 from grasping.hand import HandGeometry
 from grasping.synthetic import box_surface
 
@@ -51,3 +51,16 @@ def test_scores_prefer_the_antipodal_grasp_and_punish_facing_away_contacts():
     wall = pts[:, 0] > BOX[0] / 2 - 1e-9
     wall_hand = _top_down_hand((BOX[0] / 2, 0.0), (1.0, 0.0))
     assert antipodal_scores(pts[wall], normals[wall], wall_hand, HAND)[0] == -1.0
+
+
+def test_the_one_hand_form_labels_as_the_candidates_form():
+    pts, normals = _complete_box()
+    centred = _top_down_hand((0.0, 0.0), (1.0, 0.0))
+    edge = _top_down_hand((BOX[0] / 2, BOX[1] / 2), (1.0, 1.0))
+    for hand, expected in ((centred, True), (edge, False)):
+        half_a, half_h = HAND.aperture / 2, HAND.hand_height / 2
+        lo, hi = np.array([0, -half_a, -half_h]), np.array([HAND.hand_depth, half_a, half_h])
+        _, index, uvw = points_in_hand_box(pts, hand, lo, hi)
+        v, along = uvw[:, 1], normals[index] @ hand.frames_world[0, :, 1]
+        label = antipodal_labels(pts, normals, hand, HAND)[0]
+        assert is_antipodal(v, along, v.min(), v.max()) == label == expected

@@ -17,6 +17,7 @@ from assets.errors import UserError
 from assets.ycb.cli import add_subcommands as add_asset_subcommands
 from benchmark.cli.classifier import add_subcommands as add_classifier_subcommands
 from benchmark.cli.completion import add_subcommands as add_completion_subcommands
+from benchmark.execution.scripted_grasps import SCRIPTED_GRASP_NAMES
 from benchmark.methods.names import BUILTIN_METHODS, DEFAULT_METHODS, ORACLE_PATTERN
 
 
@@ -378,7 +379,11 @@ def build_parser() -> argparse.ArgumentParser:
     grasp = sub.add_parser("grasp", help="execute one grasp with mink IK and physics, and judge it")
     _add_trial_flags(grasp)
     grasp.add_argument(
-        "--grasp", choices=("oracle",), default="oracle", help="oracle: from the full mesh"
+        "--grasp",
+        choices=SCRIPTED_GRASP_NAMES,
+        default="scripted",
+        help="scripted: planned on the full collision shape (the physics sanity reference); "
+        "oracle: its old name",
     )
     grasp.add_argument("--out", type=Path, required=True, help="output folder")
     _add_data_flags(grasp)

@@ -35,7 +35,11 @@ from assets.kinova_gen3.robot import (
 )
 from assets.ycb.catalog import ObjectSpec
 from benchmark.execution.ik import GraspIk, GraspPlan, IkConfig, Infeasible
-from benchmark.execution.scripted_grasps import ORACLE_GRASP_POINTS, oracle_grasps
+from benchmark.execution.scripted_grasps import (
+    SCRIPTED_GRASP_NAMES,
+    SCRIPTED_GRASP_POINTS,
+    scripted_grasps,
+)
 from benchmark.results.files import PNG_COMPRESS_LEVEL
 from benchmark.sim.ground_truth import object_surface_points
 from benchmark.sim.rendering import make_renderer
@@ -469,7 +473,7 @@ def run_grasp_job(
     obj: Path | str | Any,
     pose_index: int,
     seed: int,
-    grasp: str | Sequence[Grasp] = "oracle",
+    grasp: str | Sequence[Grasp] = "scripted",
     out_dir: Path | None = None,
     scene_config: SceneConfig | None = None,
     config: ExecutionConfig | None = None,
@@ -478,8 +482,8 @@ def run_grasp_job(
     """One trial: object at pose `pose_index` (seed `seed`), settled, grasped, judged.
 
     obj: an object MJCF path, a BuiltObject or an ObjectSpec (built through the cache).
-    grasp: "oracle" (benchmark.execution.scripted_grasps on the settled full shape) or a ranked
-    list of Grasps.
+    grasp: "scripted" (or its old name "oracle": benchmark.execution.scripted_grasps on the
+    settled full shape) or a ranked list of Grasps.
     out_dir: when given, receives result.json and (with `frames`) frames.png, six RGB snapshots
     from a fixed camera (start, pre-grasp, grasp, closed, lifted, held). Needs MUJOCO_GL=egl.
     Returns the dict written to result.json.
@@ -491,12 +495,12 @@ def run_grasp_job(
     scene.reset(pose)
     settle = scene.settle()
     if isinstance(grasp, str):
-        if grasp != "oracle":
-            raise ValueError(f"grasp must be 'oracle' or a list of Grasps, got {grasp!r}")
+        if grasp not in SCRIPTED_GRASP_NAMES:
+            raise ValueError(f"grasp must be 'scripted' or a list of Grasps, got {grasp!r}")
         # The trial's own detection stream (benchmark.sim.seeding), keyed like every other stage.
         rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
-        points, normals = object_surface_points(scene, ORACLE_GRASP_POINTS, rng, "hulls")
-        grasps = oracle_grasps(points, normals, scene.config.table_top_z)
+        points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, "hulls")
+        grasps = scripted_grasps(points, normals, scene.config.table_top_z)
     else:
         grasps = list(grasp)
     recorder = None

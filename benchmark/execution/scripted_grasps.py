@@ -1,8 +1,9 @@
-"""Oracle grasps from the complete object geometry (numpy only): the physics sanity reference.
+"""Scripted grasps from the complete object geometry (numpy only): the physics sanity reference.
 
 Stage: object surface points in the world (the full shape, as settled) -> ranked Grasps. The
-oracle sees what no detector does (the whole object), so a low oracle success rate means the
-simulator or the executor is wrong, not perception.
+planner sees what no detector does (the whole object), so a low success rate of its grasps means
+the simulator or the executor is wrong, not perception. (Not the "oracle" completion methods,
+gpd+oracle..., whose completion is the true surface but whose grasps GPD detects.)
 
 Construction, for each horizontal closing direction d (a half-turn sampled evenly), each
 approach elevation (90 deg = straight down, 0 = horizontal; side approaches pointing away from
@@ -13,11 +14,10 @@ the robot base first) and each pinch centre offset across d:
    the fingers sweep, `hand_height` thick across the finger axis) by `palm_clearance_m`;
 3. the band points up to the fingertips must fit between the open fingers: their extent along d
    is the grasp width, at most `max_width_m`; the pinch point moves to the middle of that extent;
-4. antipodal (the test GPD labels its training data with): near each jaw, within the pad length
-   of the fingertips, at least `min_viable_points` points whose normals lie inside a
-   `friction_cone_deg` cone around the closing line; the object must not stick out wider just
-   past the fingertips (an edge or corner pinch); the pinch stays `table_clearance_m` above the
-   table.
+4. antipodal (grasping.antipodal.is_antipodal, the test GPD labels its training data with, with
+   its settings `antipodal`) on the points within the pad length of the fingertips; the object
+   must not stick out wider than the contact band just past the fingertips (an edge or corner
+   pinch); the pinch stays `table_clearance_m` above the table.
 Candidates are ranked by elevation preference, then offset from the centre, then approach side,
 then width (narrowest first).
 """
@@ -28,22 +28,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from grasping.antipodal import AntipodalSettings, is_antipodal
 from grasping.grasp import Grasp
 from grasping.hand import R2F85_HAND_DEPTH_M, HandGeometry
 
-# Pad contact patch: from the fingertips back this far along the approach (m), ~ the pad length.
 # Points sampled on the collision hulls (what the fingers touch) to plan on: denser than the
 # completion oracle's cloud (benchmark.methods.registry: 6144 + 2048), which imitates a network's
 # output.
-ORACLE_GRASP_POINTS = 10_000
+SCRIPTED_GRASP_POINTS = 10_000
+# How `bench grasp --grasp` and `run_grasp_job` name these grasps; "oracle" is their old name.
+SCRIPTED_GRASP_NAMES = ("scripted", "oracle")
+# Pad contact patch: from the fingertips back this far along the approach (m), ~ the pad length.
 _PAD_LENGTH_M = 0.035
 
 
 @dataclass(frozen=True)
-class OracleConfig:
-    """Oracle parameters (m, deg). `elevations_deg` lists the approach elevations in preference
+class ScriptedGraspConfig:
+    """Planner parameters (m, deg). `elevations_deg` lists the approach elevations in preference
     order; within `past_tip_m` beyond the fingertips the object may stick out of the grasped
-    section by at most `contact_tol_m`."""
+    section by at most the antipodal contact band."""
 
     hand: HandGeometry = field(default_factory=HandGeometry.robotiq_2f85)
     max_width_m: float = 0.080
@@ -54,11 +57,8 @@ class OracleConfig:
     table_clearance_m: float = 0.015
     past_tip_m: float = 0.01
     min_band_points: int = 20
-    # Antipodal test (GPD's labels): points within contact_tol_m of each jaw, normals inside a
-    # friction_cone_deg cone around the closing line, at least min_viable_points per jaw.
-    contact_tol_m: float = 0.003
-    friction_cone_deg: float = 20.0
-    min_viable_points: int = 6
+    # GPD's label test (its contact band, friction cone and viable contacts per jaw).
+    antipodal: AntipodalSettings = field(default_factory=AntipodalSettings)
     # Pinch centres tried across the closing line, from the object's centre outward (handles).
     offset_step_m: float = 0.01
 
@@ -75,26 +75,13 @@ def _frame(closing: np.ndarray, elevation_rad: float, side: np.ndarray) -> np.nd
     return np.column_stack([approach, closing, np.cross(approach, closing)])
 
 
-def _antipodal(
-    across: np.ndarray, normals_closing: np.ndarray, lo: float, hi: float, cfg: OracleConfig
-) -> bool:
-    """GPD's label test: enough points within `contact_tol_m` of each jaw have outward normals
-    inside the friction cone around the closing line (-closing at `lo`, +closing at `hi`)."""
-    cos_cone = np.cos(np.radians(cfg.friction_cone_deg))
-    near_lo = across < lo + cfg.contact_tol_m
-    near_hi = across > hi - cfg.contact_tol_m
-    viable_lo = int(np.sum(near_lo & (normals_closing <= -cos_cone)))
-    viable_hi = int(np.sum(near_hi & (normals_closing >= cos_cone)))
-    return min(viable_lo, viable_hi) >= cfg.min_viable_points
-
-
 def _candidate(
     hand_coords: np.ndarray,
     normals_closing: np.ndarray,
     rotation: np.ndarray,
     centre: np.ndarray,
     table_z: float,
-    cfg: OracleConfig,
+    cfg: ScriptedGraspConfig,
 ) -> tuple[np.ndarray, float] | None:
     """Pinch point (3,) and width (m) of one oriented candidate, or None when it cannot work.
 
@@ -125,15 +112,14 @@ def _candidate(
         return None
     # The jaws must close on the pads: contacts within the pad length of the fingertips.
     pads = along[swept] >= cfg.tip_beyond_pinch_m - _PAD_LENGTH_M
-    if not _antipodal(across[pads], band_normals[swept][pads], lo, hi, cfg):
+    if not is_antipodal(across[pads], band_normals[swept][pads], lo, hi, cfg.antipodal):
         return None
     # Just past the fingertips the object must not stick out beyond the grasped section, or the
     # pads would close on an edge or a corner.
     past = (along > cfg.tip_beyond_pinch_m) & (along <= cfg.tip_beyond_pinch_m + cfg.past_tip_m)
     beyond = across_all[past]
-    if beyond.size and (
-        beyond.min() < lo - cfg.contact_tol_m or beyond.max() > hi + cfg.contact_tol_m
-    ):
+    band = cfg.antipodal.contact_band_m
+    if beyond.size and (beyond.min() < lo - band or beyond.max() > hi + band):
         return None
     pinch = centre - back * approach + 0.5 * (lo + hi) * closing
     if pinch[2] < table_z + cfg.table_clearance_m:
@@ -141,21 +127,21 @@ def _candidate(
     return pinch, width
 
 
-def oracle_grasps(
+def scripted_grasps(
     points_world: np.ndarray,
     normals_world: np.ndarray,
     table_z: float,
     robot_base_xy: np.ndarray | None = None,
-    config: OracleConfig | None = None,
+    config: ScriptedGraspConfig | None = None,
 ) -> list[Grasp]:
-    """Ranked oracle grasps (rank 0 = best) for an object given by surface points (N, 3) and
+    """Ranked scripted grasps (rank 0 = best) for an object given by surface points (N, 3) and
     their outward unit normals (N, 3), world frame, m. Empty when nothing fits the hand (e.g.
     wider than `max_width_m` everywhere).
 
     robot_base_xy: where the robot stands (world xy, m; default the origin); side approaches
     pointing away from it come first.
     """
-    cfg = config or OracleConfig()
+    cfg = config or ScriptedGraspConfig()
     pts = np.asarray(points_world, dtype=float)
     nrm = np.asarray(normals_world, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < cfg.min_band_points:
@@ -195,7 +181,7 @@ def oracle_grasps(
                     if result is None:
                         continue
                     pinch, width = result
-                    grasp = Grasp(pinch, rotation, width, score=-width, source="oracle")
+                    grasp = Grasp(pinch, rotation, width, score=-width, source="scripted")
                     key = (pref, round(abs(offset) / cfg.offset_step_m), side_rank, width)
                     found.append((key, grasp))
     found.sort(key=lambda item: item[0])

@@ -1,9 +1,11 @@
-"""Physics sanity suite: the oracle grasp (full object geometry) on every benchmark object and pose.
+"""Physics sanity suite: the scripted grasp (full object geometry) on every object and pose.
 
-For each object and pose the object is dropped and settled, the oracle ranks grasps on its
-complete collision shape, and the executor runs the first feasible one
+For each object and pose the object is dropped and settled, benchmark.execution.scripted_grasps
+ranks grasps on its complete collision shape, and the executor runs the first feasible one
 (benchmark.execution.executor).
 Writes <out>.csv (one row per trial) and <out>.md (object x pose table, with this command line).
+This file, its result results/oracle_suite.md and that table's title keep the name from when
+these grasps were called "oracle grasps"; they have nothing to do with the gpd+oracle methods.
 
     OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb MUJOCO_GL=egl \
         python scripts/experiments/oracle_suite.py --objects all --poses 10 \
@@ -91,7 +93,7 @@ def main() -> None:
                 if args.frames_dir is not None:
                     out_dir = args.frames_dir / f"{obj.spec.name}_pose{pose}"
                 t0 = time.perf_counter()
-                summary = run_grasp_job(obj, pose, args.seed, "oracle", out_dir)
+                summary = run_grasp_job(obj, pose, args.seed, "scripted", out_dir)
                 row = {key: summary.get(key) for key in COLUMNS}
                 row.update(object=obj.spec.name, pose=pose, wall_s=time.perf_counter() - t0)
                 rows.append(row)
