@@ -15,9 +15,9 @@ from benchmark.data.completion import (
     CompletionDataConfig,
     ViewSampling,
     generate,
-    look_at,
     sample_viewpoint,
 )
+from benchmark.perception.sensor import look_at
 from completion.dataset import NpzShardDataset
 from completion.normalize import fit_partial
 from completion.pointops import chamfer_distance_np

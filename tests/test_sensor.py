@@ -16,6 +16,7 @@ from benchmark.perception.sensor import (
     camera_to_pixels,
     depth_to_cloud,
     depth_to_points,
+    look_at,
     pixels_to_camera,
     project_points,
     rms_error_m,
@@ -153,6 +154,36 @@ def test_pixel_convention_x_right_y_up_z_backward() -> None:
     # The top-left pixel's centre looks up and to the left, at half a pixel from the corner.
     p = pixels_to_camera(np.array([0]), np.array([0]), np.array([1.0]), K)[0]
     assert p == pytest.approx([-(K.cx - 0.5) / K.fx, (K.cy - 0.5) / K.fy, -1.0])
+
+
+def test_look_at_centres_the_target_with_image_up_towards_world_up() -> None:
+    K = CFG.intrinsics
+    eye, target = np.array([0.3, 0.1, 0.5]), np.array([0.6, 0.0, 0.05])
+    T = look_at(eye, target)
+    R = T[:3, :3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    u, v, z = project_points(target[None], K, T)
+    assert (u[0], v[0], z[0]) == pytest.approx(
+        (K.cx - 0.5, K.cy - 0.5, np.linalg.norm(target - eye))
+    )
+    assert abs(R[2, 0]) < 1e-12 and R[2, 1] > 0  # image x horizontal, image up towards +z
+    # Rolled a quarter turn about the optical axis: image right is the unrolled image up.
+    rolled = look_at(eye, target, math.pi / 2)
+    np.testing.assert_allclose(rolled[:3, 0], R[:, 1], atol=1e-12)
+    np.testing.assert_allclose(rolled[:3, 2], R[:, 2], atol=1e-12)
+
+
+@pytest.mark.parametrize("dz", [-0.7, 0.7])
+def test_look_at_straight_down_or_up_is_a_proper_rotation(dz: float) -> None:
+    eye = np.array([0.5, 0.0, 0.8])
+    T = look_at(eye, eye + [0.0, 0.0, dz])
+    R = T[:3, :3]
+    assert np.all(np.isfinite(T))
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_allclose(-R[:, 2], [0.0, 0.0, np.sign(dz)], atol=1e-12)
+    np.testing.assert_allclose(R[:, 0], [1.0, 0.0, 0.0], atol=1e-12)  # image right: world +x
 
 
 def test_depth_image_round_trip_with_pose() -> None:

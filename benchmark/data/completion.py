@@ -60,7 +60,7 @@ from assets.ycb.build import BuiltObject, build_object, load_visual_mesh
 from assets.ycb.catalog import ObjectSpec, load_catalog
 from assets.ycb.mesh import sample_surface
 from benchmark.perception.pipeline import perceive
-from benchmark.perception.sensor import apply_d430_noise
+from benchmark.perception.sensor import apply_d430_noise, look_at
 from benchmark.sim.camera import DepthCamera, Observation
 from benchmark.sim.scene import object_pose
 from benchmark.sim.seeding import Stage, check_data_seed, stream_rng, trial_rng
@@ -147,24 +147,6 @@ class ViewSample:
 def view_rng(seed: int, object_id: str, key: int, stream: int) -> np.random.Generator:
     """Independent generator per (seed, object, view key, stream): benchmark.sim.seeding's rule."""
     return stream_rng(seed, object_id, key, stream)
-
-
-def look_at(eye: np.ndarray, target: np.ndarray, roll_rad: float = 0.0) -> np.ndarray:
-    """4x4 T_world_cam of a MuJoCo camera (x right, y up, looking along -z) at `eye` looking at
-    `target` (world, m), image up as close to world +z as possible, then rolled by `roll_rad`."""
-    forward = np.asarray(target, float) - np.asarray(eye, float)
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    if np.linalg.norm(right) < 1e-6:  # looking straight down: any horizontal right works
-        right = np.array([1.0, 0.0, 0.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    c, s = math.cos(roll_rad), math.sin(roll_rad)
-    right, up = c * right + s * up, -s * right + c * up
-    T = np.eye(4)
-    T[:3, :3] = np.column_stack([right, up, -forward])
-    T[:3, 3] = eye
-    return T
 
 
 def sample_viewpoint(

@@ -15,7 +15,8 @@ Conventions (used by every function here):
   along -z). A pixel with depth ``Z > 0`` is the point
   ``((u + 0.5 - cx) / fx * Z, -(v + 0.5 - cy) / fy * Z, -Z)``.
 - ``T_world_cam`` is the 4x4 pose of that camera frame in the world (maps camera coordinates to
-  world coordinates); in MuJoCo it is ``[[data.cam_xmat.reshape(3, 3), data.cam_xpos], [0, 1]]``.
+  world coordinates); in MuJoCo it is ``[[data.cam_xmat.reshape(3, 3), data.cam_xpos], [0, 1]]``;
+  ``look_at`` builds one from an eye point and a target.
 - To render these intrinsics (non-square pixels, 87 x 58 deg) in MuJoCo, give the camera
   ``resolution="W H" focalpixel="fx fy" sensorsize="..."`` (any sensor size with the image's
   aspect ratio); a camera with only ``fovy`` has square pixels: ``CameraIntrinsics.from_fovy``.
@@ -269,6 +270,26 @@ def camera_to_pixels(
         u = K.fx * p[:, 0] / z + K.cx - 0.5
         v = K.cy - K.fy * p[:, 1] / z - 0.5
     return u, v, z
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, roll_rad: float = 0.0) -> np.ndarray:
+    """4x4 ``T_world_cam`` of a camera in this module's frame (x right, y up, looking along -z) at
+    ``eye`` looking at ``target`` (world, m): image up as close to world +z as possible, then
+    rolled by ``roll_rad`` about the optical axis. Looking straight down or up, where no image up
+    is closest to +z, image right is world +x."""
+    forward = np.asarray(target, float) - np.asarray(eye, float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    if np.linalg.norm(right) < 1e-6:  # along the vertical: any horizontal right works
+        right = np.array([1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    c, s = math.cos(roll_rad), math.sin(roll_rad)
+    right, up = c * right + s * up, -s * right + c * up
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([right, up, -forward])
+    T[:3, 3] = eye
+    return T
 
 
 def _check_pose(T: np.ndarray, name: str) -> np.ndarray:

@@ -19,14 +19,7 @@ from assets.kinova_gen3.robot import (
     arm_qpos_adr,
     build_robot_spec,
 )
-
-
-def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """MuJoCo camera rotation (columns x right, y up, z backward) looking from eye at target."""
-    forward = (target - eye) / np.linalg.norm(target - eye)
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    return np.column_stack([right, np.cross(-forward, right), -forward])
+from benchmark.perception.sensor import look_at
 
 
 def main() -> None:
@@ -42,7 +35,7 @@ def main() -> None:
     configuration.update(q)
 
     eye, target = np.array(args.eye), np.array(args.target)
-    rotation = look_at_rotation(eye, target, np.array([0.0, 0.0, 1.0]))
+    rotation = look_at(eye, target)[:3, :3]
     task = mink.FrameTask(DEPTH_CAMERA_SITE, "site", position_cost=1.0, orientation_cost=1.0)
     task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rotation), eye))
     posture = mink.PostureTask(model, cost=1e-3)
