@@ -11,7 +11,6 @@ score on every stored candidate of each held-out split, per cloud kind and per o
 from __future__ import annotations
 
 import csv
-import json
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 
 from benchmark.data.grasps import GraspDataset, load_split
 from benchmark.report.tables import roc_auc
+from benchmark.results.files import write_json
 
 
 def metrics(scores: np.ndarray, labels: np.ndarray) -> dict[str, Any]:
@@ -95,7 +95,7 @@ def run_training(
         "seconds_this_run": round(time.perf_counter() - t0, 1),
         "weights": str(weights_out),
     }
-    (run_dir / "train.json").write_text(json.dumps(record, indent=2) + "\n")
+    write_json(run_dir / "train.json", record)
     return record
 
 

@@ -61,6 +61,7 @@ from assets.ycb.catalog import ObjectSpec, load_catalog
 from assets.ycb.mesh import sample_surface
 from benchmark.perception.pipeline import perceive
 from benchmark.perception.sensor import apply_d430_noise, look_at
+from benchmark.results.files import write_json
 from benchmark.sim.camera import DepthCamera, Observation
 from benchmark.sim.scene import object_pose
 from benchmark.sim.seeding import Stage, check_data_seed, stream_rng, trial_rng
@@ -463,7 +464,7 @@ def generate(
         manifest_path = split_dir / "manifest.json"
         manifest = json.loads(manifest_path.read_text())
         manifest["meta"].update(summary[split])
-        manifest_path.write_text(json.dumps(manifest, indent=1))
+        write_json(manifest_path, manifest)
     bar.close()
     path = out / "manifest.json"
     previous = json.loads(path.read_text()) if path.is_file() else {}
@@ -484,7 +485,7 @@ def generate(
         "splits": {**previous.get("splits", {}), **summary},
     }
     manifest["skipped_total"] = _skipped_total(manifest["splits"])
-    path.write_text(json.dumps(manifest, indent=1, default=str))
+    write_json(path, manifest)
     return path
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from assets import paths
 from assets.ycb.catalog import required_ids
 from benchmark.methods.registry import detector_config, resolve_method
+from benchmark.results.files import write_json
 from benchmark.run.trial import completion_context, ground_truth_sampler, snapshot_cloud
 from benchmark.sim.ground_truth import object_surface_points
 from benchmark.sim.seeding import Stage, check_data_seed, trial_rng
@@ -292,7 +293,7 @@ def generate(
                 flush=True,
             )
         # After every object, so an interrupted run leaves a readable split.
-        (split_dir / "manifest.json").write_text(json.dumps(manifest, indent=2))
+        write_json(split_dir / "manifest.json", manifest)
     return manifest
 
 

@@ -11,7 +11,6 @@ object touches at least one pad geom of each finger.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -40,7 +39,7 @@ from benchmark.execution.scripted_grasps import (
     SCRIPTED_GRASP_POINTS,
     scripted_grasps,
 )
-from benchmark.results.files import PNG_COMPRESS_LEVEL
+from benchmark.results.files import PNG_COMPRESS_LEVEL, write_json
 from benchmark.sim.ground_truth import object_surface_points
 from benchmark.sim.rendering import make_renderer
 from benchmark.sim.scene import Scene, SceneConfig, object_pose
@@ -530,7 +529,7 @@ def run_grasp_job(
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "result.json").write_text(json.dumps(summary, indent=2) + "\n")
+        write_json(out / "result.json", summary)
         if result.frames:
             save_frame_strip(result.frames, result.frame_labels, out / "frames.png")
     return summary

@@ -15,7 +15,6 @@ carving's depth image) raise SimulatorOnlyError.
 from __future__ import annotations
 
 import dataclasses
-import json
 import warnings
 from dataclasses import asdict
 from pathlib import Path
@@ -27,6 +26,7 @@ from assets.errors import UserError
 from assets.ycb.build import BuiltObject
 from assets.ycb.user_table import not_in_meters
 from benchmark.methods.registry import CompletionContext, Method, MethodError, resolve_method
+from benchmark.results.files import write_json
 from benchmark.run.trial import (
     MethodDetection,
     complete_and_detect,
@@ -289,5 +289,5 @@ def _write(
     out: Path, summary: dict[str, Any], found: MethodDetection, hand: HandGeometry, title: str
 ) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    (out / "grasps.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(out / "grasps.json", summary)
     save_grasps_figure(out / "grasps.png", found.points_world, found.grasps, hand, title)
