@@ -414,12 +414,7 @@ def generate(
     check_data_seed(seed)  # the splits use pose seeds seed, seed + 1, seed + 2
     config = config or CompletionDataConfig()
     out = Path(out_dir) if out_dir is not None else default_data_dir()
-    catalog = load_catalog(ycb_root, objects_dir)
-    specs = (
-        completion_objects(ycb_root, objects_dir)
-        if objects is None
-        else list(dict.fromkeys(catalog.select(",".join(objects))))
-    )
+    specs = _chosen_objects(objects, ycb_root, objects_dir)
     plan = _split_plan(specs, views_per_object, holdout_views, holdout_model_views, seed)
     plan = {k: v for k, v in plan.items() if k in splits}
     total = sum(n for entries in plan.values() for _, n, _ in entries)
@@ -428,46 +423,11 @@ def generate(
     summary: dict[str, Any] = {}
     t0 = time.perf_counter()
     for split, entries in plan.items():
-        if not entries:
-            continue
-        rows: list[dict[str, Any]] = []
-        per_object: dict[str, dict[str, Any]] = {}
-
-        def pairs(entries=entries, rows=rows, per_object=per_object, split=split):
-            for spec, n_views, pose_seed in entries:
-                bar.set_postfix_str(f"{split} {spec.id}")
-                if spec.id not in built:
-                    built[spec.id] = build_object(spec, build_cache, config.world.build)
-                mesh = load_visual_mesh(built[spec.id])
-                skipped: Counter[str] = Counter()
-                stored = 0
-                with World(built[spec.id], config.world) as world:
-                    for sample in object_views(world, mesh, n_views, pose_seed, config, skipped):
-                        stored += 1
-                        rows.append(_view_row(spec.id, sample))
-                        bar.update(1)
-                        yield sample.partial_world, sample.gt_world
-                bar.update(sum(skipped.values()))
-                per_object[spec.id] = {
-                    "stored": stored,
-                    "attempted": n_views,
-                    "pose_seed": pose_seed,
-                    "skipped": dict(skipped),
-                }
-
-        split_dir = out / split
-        meta = {"split": split, "generator_version": GENERATOR_VERSION}
-        write_shards(split_dir, pairs(), frame="world", meta=meta)
-        _write_views(split_dir / VIEWS_FILE, rows)
-        summary[split] = {"count": len(rows), "objects": per_object}
-        # Per-split metadata completed after the fact: write_shards needs it before the loop ends.
-        manifest_path = split_dir / "manifest.json"
-        manifest = json.loads(manifest_path.read_text())
-        manifest["meta"].update(summary[split])
-        write_json(manifest_path, manifest)
+        if entries:
+            summary[split] = _write_split(
+                out / split, split, entries, config, build_cache, built, bar
+            )
     bar.close()
-    path = out / "manifest.json"
-    previous = json.loads(path.read_text()) if path.is_file() else {}
     manifest = {
         "generator_version": GENERATOR_VERSION,
         "seed": seed,
@@ -478,15 +438,100 @@ def generate(
         "excluded_objects": EXCLUDED_OBJECTS if objects is None else {},
         "objects": [s.id for s in specs],
         "config": dataclasses.asdict(config),
-        "wall_time_s": {
-            **previous.get("wall_time_s", {}),
-            ",".join(plan): time.perf_counter() - t0,
-        },
+    }
+    path = out / "manifest.json"
+    _write_manifest(path, manifest, ",".join(plan), time.perf_counter() - t0, summary)
+    return path
+
+
+def _chosen_objects(
+    objects: Sequence[str] | None, ycb_root: Path | None, objects_dir: Path | None
+) -> list[ObjectSpec]:
+    """The objects `generate` was asked for (unique, in order), or `completion_objects()`."""
+    if objects is None:
+        return completion_objects(ycb_root, objects_dir)
+    catalog = load_catalog(ycb_root, objects_dir)
+    return list(dict.fromkeys(catalog.select(",".join(objects))))
+
+
+@dataclass
+class _SplitRecord:
+    """What a split leaves besides its pairs: views.csv's rows and the per-object counts."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    objects: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def _split_pairs(
+    split: str,
+    entries: list[tuple[ObjectSpec, int, int]],
+    config: CompletionDataConfig,
+    build_cache: Path | None,
+    built: dict[str, BuiltObject],
+    bar: tqdm,
+    record: _SplitRecord,
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """(partial, gt) pairs of the split's (object, views, pose seed) entries, recorded in
+    `record`; objects are built (through `built`, shared by the splits) when first needed."""
+    for spec, n_views, pose_seed in entries:
+        bar.set_postfix_str(f"{split} {spec.id}")
+        if spec.id not in built:
+            built[spec.id] = build_object(spec, build_cache, config.world.build)
+        mesh = load_visual_mesh(built[spec.id])
+        skipped: Counter[str] = Counter()
+        stored = 0
+        with World(built[spec.id], config.world) as world:
+            for sample in object_views(world, mesh, n_views, pose_seed, config, skipped):
+                stored += 1
+                record.rows.append(_view_row(spec.id, sample))
+                bar.update(1)
+                yield sample.partial_world, sample.gt_world
+        bar.update(sum(skipped.values()))
+        record.objects[spec.id] = {
+            "stored": stored,
+            "attempted": n_views,
+            "pose_seed": pose_seed,
+            "skipped": dict(skipped),
+        }
+
+
+def _write_split(
+    split_dir: Path,
+    split: str,
+    entries: list[tuple[ObjectSpec, int, int]],
+    config: CompletionDataConfig,
+    build_cache: Path | None,
+    built: dict[str, BuiltObject],
+    bar: tqdm,
+) -> dict[str, Any]:
+    """Write one split (shards, views.csv, its manifest); returns its summary (count, objects)."""
+    record = _SplitRecord()
+    pairs = _split_pairs(split, entries, config, build_cache, built, bar, record)
+    meta = {"split": split, "generator_version": GENERATOR_VERSION}
+    write_shards(split_dir, pairs, frame="world", meta=meta)
+    _write_views(split_dir / VIEWS_FILE, record.rows)
+    summary = {"count": len(record.rows), "objects": record.objects}
+    # Per-split metadata completed after the fact: write_shards needs it before the loop ends.
+    manifest_path = split_dir / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest["meta"].update(summary)
+    write_json(manifest_path, manifest)
+    return summary
+
+
+def _write_manifest(
+    path: Path, manifest: dict[str, Any], splits: str, wall_s: float, summary: dict[str, Any]
+) -> None:
+    """out_dir/manifest.json: `manifest` plus the wall time and summary of the splits just made,
+    merged with those of an earlier manifest there (splits generated separately)."""
+    previous = json.loads(path.read_text()) if path.is_file() else {}
+    manifest = {
+        **manifest,
+        "wall_time_s": {**previous.get("wall_time_s", {}), splits: wall_s},
         "splits": {**previous.get("splits", {}), **summary},
     }
     manifest["skipped_total"] = _skipped_total(manifest["splits"])
     write_json(path, manifest)
-    return path
 
 
 def _view_row(object_id: str, sample: ViewSample) -> dict[str, Any]:
