@@ -9,14 +9,17 @@ import numpy as np
 import pytest
 import torch
 
+from benchmark.cli.main import main
 from benchmark.data.grasps import (
     BENCHMARK_SOURCE_IDS,
     HELDOUT_OBJECTS,
+    SPLIT_SEEDS,
     TRAIN_OBJECTS,
     GraspDataConfig,
     generate,
     load_split,
 )
+from benchmark.sim.seeding import check_data_seed
 from grasping.classifier import DEFAULT_WEIGHTS, default_classifier, load_lenet, score_images
 
 
@@ -61,6 +64,17 @@ def test_one_view_gives_labelled_candidates_of_every_cloud(tmp_path, ycb_root):
 def test_training_views_use_data_seeds(tmp_path, ycb_root):
     with pytest.raises(ValueError, match="benchmark seed"):
         generate(tmp_path, ["004_sugar_box"], 1, seed=100, split="t")
+
+
+def test_the_default_split_seeds_are_data_seeds():
+    assert all(check_data_seed(seed) == seed for seed in SPLIT_SEEDS.values())
+
+
+def test_generate_command_refuses_a_benchmark_seed(tmp_path, capsys):
+    argv = ["classifier", "generate", "--split", "train", "--views", "1", "--seed", "100"]
+    assert main([*argv, "--out", str(tmp_path)]) == 2
+    assert "--seed: data pose seed 100 is a benchmark seed" in capsys.readouterr().err
+    assert not (tmp_path / "train").exists()
 
 
 def test_benchmark_objects_are_refused(tmp_path, ycb_root):

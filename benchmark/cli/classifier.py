@@ -31,6 +31,7 @@ def _split_folders(folders: list[Path]) -> list[Path]:
 def _generate(args: argparse.Namespace) -> int:
     from benchmark.data import grasps as gd
     from benchmark.run.threads import limit_threads
+    from benchmark.sim.seeding import check_data_seed
 
     limit_threads(args.threads)
     if args.objects:
@@ -40,6 +41,10 @@ def _generate(args: argparse.Namespace) -> int:
     seed = gd.SPLIT_SEEDS.get(args.split) if args.seed is None else args.seed
     if seed is None:
         raise ClassifierInputError(f"--split {args.split}: give --seed (1000 or more)")
+    try:
+        check_data_seed(seed)
+    except ValueError as exc:
+        raise ClassifierInputError(f"--seed: {exc}") from None
     try:
         manifest = gd.generate(
             args.out,
