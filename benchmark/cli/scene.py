@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from benchmark.cli.flags import Subparsers, add_data_flags, add_trial_flags, data_paths
+from benchmark.execution.names import SCRIPTED_GRASP_NAMES
 
 
 def add_scene(sub: Subparsers) -> None:
@@ -44,7 +45,11 @@ def add_grasp(sub: Subparsers) -> None:
     grasp = sub.add_parser("grasp", help="execute one grasp with mink IK and physics, and judge it")
     add_trial_flags(grasp)
     grasp.add_argument(
-        "--grasp", choices=("oracle",), default="oracle", help="oracle: from the full mesh"
+        "--grasp",
+        choices=SCRIPTED_GRASP_NAMES,
+        default="scripted",
+        help="scripted: planned on the full collision shape (the physics sanity reference); "
+        "oracle: its old name",
     )
     grasp.add_argument("--out", type=Path, required=True, help="output folder")
     add_data_flags(grasp)
