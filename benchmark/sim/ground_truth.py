@@ -5,7 +5,8 @@ Two surfaces exist in the simulator. "visual" is the cleaned visual mesh, the sh
 renders and the completion network is trained to predict. "hulls" is the union of the collision
 hulls, the shape the physics touches (refined onto the mesh: p99 within ~3 mm of it,
 assets/ycb/BUILD_REPORT.md; faces buried inside other hulls are part of it): the hull oracle
-method and the scripted grasps (execution.scripted_grasps) sample it; the grasp classifier's labels use "visual"."""
+method and the scripted grasps (execution.scripted_grasps) sample it; the grasp classifier's
+labels use "visual"."""
 
 from __future__ import annotations
 
