@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from assets.paths import DataPaths
 from benchmark.data.completion import (
     CompletionDataConfig,
     ViewSampling,
@@ -42,7 +43,7 @@ def _generate(out, ycb_root, viewpoints="free"):
         objects=[OBJECT],
         holdout_model_views=0,
         progress=False,
-        ycb_root=ycb_root,
+        paths=DataPaths(ycb_root=ycb_root),
         config=CompletionDataConfig(viewpoints=viewpoints),
     )
 

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from assets.errors import UserError
+from assets.paths import DataPaths
 
 
 class CompletionInputError(UserError, ValueError):
@@ -254,11 +255,9 @@ def run_generate(args: argparse.Namespace) -> int:
         objects=args.objects.split(",") if args.objects else None,
         holdout_model_views=args.holdout_model_views,
         progress=not args.quiet,
-        ycb_root=args.ycb_root,
-        build_cache=args.cache_dir,
+        paths=DataPaths(args.ycb_root, args.cache_dir, args.objects_dir),
         splits=splits,
         config=CompletionDataConfig(viewpoints=args.viewpoints),
-        objects_dir=args.objects_dir,
     )
     print(path)
     return 0
