@@ -70,7 +70,7 @@ def test_cnn_on_the_oracle_cloud_uses_the_shipped_classifier(jello):
     b = run_detect_job(jello, 1, seed=3, method=oracle)
     assert a["grasps"] and a["grasps"] == b["grasps"]
     assert all(g["source"] == "gpd-cnn" for g in a["grasps"])
-    assert a["num_points"] == ORACLE_PREDICTED + ORACLE_OBSERVED
+    assert a["n_points_detected"] == ORACLE_PREDICTED + ORACLE_OBSERVED
 
 
 def test_detect_ranks_the_grasps_of_the_benchmark_trial(tmp_path, jello, one_torch_thread):
@@ -82,10 +82,10 @@ def test_detect_ranks_the_grasps_of_the_benchmark_trial(tmp_path, jello, one_tor
         runner.close()
     saved = artifact_dir(tmp_path, jello.spec.id, pose) / f"{safe_name(name)}.json"
     trial_grasps = json.loads(saved.read_text())["grasps"]
-    assert row["reason"] != "error" and trial_grasps
+    assert row.reason != "error" and trial_grasps
     result = run_detect_job(jello, pose, seed, name)
     assert result["grasps"] == trial_grasps
-    assert result["num_points"] == row["n_points_completed"]
+    assert result["n_points_detected"] == row.n_points_completed
     assert result["config"]["table_z"] == TABLE_Z  # the benchmark's table-plane filter
 
 
@@ -117,7 +117,7 @@ def test_a_cloud_file_gives_the_grasps_of_the_simulated_view(
     assert code == 0 and "warning" not in capsys.readouterr().err
     from_file = json.loads((out / "grasps.json").read_text())
     assert from_file["grasps"] == run_detect_job(jello, 0, 0, "gpd")["grasps"]
-    assert from_file["num_points"] == len(points) and (out / "grasps.png").is_file()
+    assert from_file["n_points_detected"] == len(points) and (out / "grasps.png").is_file()
 
 
 def test_read_cloud_reads_binary_ply_npy_and_xyz(tmp_path, snapshot):

@@ -11,7 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from benchmark.methods.registry import Method, default_detector
-from benchmark.results.trials import COLUMNS, TrialLog, drop_trials, read_rows
+from benchmark.results.trials import TrialLog, TrialRow, drop_trials, read_rows
 from benchmark.run.config import RunConfig
 from benchmark.run.runner import run_benchmark
 
@@ -77,11 +77,10 @@ def test_retry_errors_redoes_exactly_the_error_rows(tmp_path, monkeypatch) -> No
 def test_drop_trials_keeps_every_other_line(tmp_path) -> None:
     path = tmp_path / "trials.csv"
     log = TrialLog(path)
-    base = dict.fromkeys(COLUMNS, "")
     for pose, reason in enumerate(["", "error", "missed"]):
         message = 'a, quoted "message"' if pose == 2 else ""
-        row = {**base, "object_id": "x", "pose_index": pose, "seed": 0, "method": "gpd"}
-        log.append({**row, "reason": reason, "message": message})
+        row = TrialRow(object="x", object_id="x", pose_index=pose, seed=0, method="gpd")
+        log.append(row.replace(reason=reason, message=message))
     log.close()
     before = _lines(path)
     assert drop_trials(path, {("x", 1, 0, "gpd"), ("x", 9, 0, "gpd")}) == 1

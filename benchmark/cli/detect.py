@@ -156,7 +156,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     reason = (result["diagnostics"] or {}).get("reason", "") or "no grasp"
     verdict = f"best score {grasps[0]['score']:.3f}" if grasps else reason
     print(
-        f"{where}: {len(grasps)} grasps of {method.name} ({result['num_points']} points), "
+        f"{where}: {len(grasps)} grasps of {method.name} ({result['n_points_detected']} points), "
         f"{verdict}, detection {result['timings']['detection_total']:.2f} s -> {args.out}"
     )
     return 0 if grasps else 1

@@ -268,8 +268,10 @@ def _summary(
     return {
         **identity,
         "method": method.name,
-        "num_points_partial": len(partial),
-        "num_points": len(found.points_world),
+        # The names of trials.csv: the partial cloud, and the cloud the detector saw (the merged
+        # completion, or the partial cloud itself without a completer).
+        "n_points_partial": len(partial),
+        "n_points_detected": len(found.points_world),
         "camera_pos_world": camera.tolist(),
         "grasps": [g.to_dict() for g in found.grasps],
         "diagnostics": None if found.diagnostics is None else asdict(found.diagnostics),
