@@ -11,7 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from benchmark.methods.registry import Method, default_detector
-from benchmark.results.trials import TrialLog, TrialRow, drop_trials, read_rows
+from benchmark.results.trials import COLUMNS, TrialLog, TrialRow, drop_trials, read_rows
 from benchmark.run.config import RunConfig
 from benchmark.run.runner import run_benchmark
 
