@@ -17,7 +17,7 @@ from assets.kinova_gen3.robot import (
     RIGHT_PADS,
     TCP_SITE,
 )
-from benchmark.execution.executor import GraspExecutor, run_grasp_job
+from benchmark.execution.executor import GraspExecutor, run_scripted_grasp
 from benchmark.execution.ik import GraspIk, GraspPlan, Infeasible, flipped
 from benchmark.execution.scripted_grasps import scripted_grasps
 from benchmark.sim.ground_truth import object_surface_points
@@ -161,7 +161,7 @@ def test_scripted_grasps_close_across_the_narrow_side(box_mjcf: Path) -> None:
 
 
 def test_grasp_job_writes_result_and_frames(box_mjcf: Path, tmp_path: Path) -> None:
-    summary = run_grasp_job(box_mjcf, pose_index=0, seed=0, grasp="scripted", out_dir=tmp_path)
+    summary = run_scripted_grasp(box_mjcf, pose_index=0, seed=0, grasp="scripted", out_dir=tmp_path)
     written = json.loads((tmp_path / "result.json").read_text())
     assert written["success"] == summary["success"]
     assert {"success", "reason", "lift_height_m", "timings_s"} <= set(written)

@@ -118,10 +118,10 @@ def _cmd_detect(args: argparse.Namespace) -> int:
 
     from benchmark.run.detect import (
         NoObjectCloudError,
+        detect_on_cloud,
+        detect_on_view,
         load_method,
         read_cloud,
-        run_cloud_detect_job,
-        run_detect_job,
     )
     from benchmark.sim.objects import resolve_and_build
 
@@ -131,13 +131,13 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         if args.cloud is None:
             _, built = resolve_and_build(args.object, data_paths(args))
             where = f"{built.spec.name} pose {args.pose}"
-            result = run_detect_job(
+            result = detect_on_view(
                 built, args.pose, args.seed, method, scorer=args.scorer, out_dir=args.out
             )
         else:
             where = str(args.cloud)
             camera = np.array(_camera_position(args.camera))
-            result = run_cloud_detect_job(
+            result = detect_on_cloud(
                 read_cloud(args.cloud),
                 camera,
                 method,

@@ -57,11 +57,11 @@ def add_grasp(sub: Subparsers) -> None:
 
 
 def _cmd_grasp(args: argparse.Namespace) -> int:
-    from benchmark.execution.executor import run_grasp_job
+    from benchmark.execution.executor import run_scripted_grasp
     from benchmark.sim.objects import resolve_and_build
 
     _, built = resolve_and_build(args.object, data_paths(args))
-    result = run_grasp_job(built, args.pose, args.seed, grasp=args.grasp, out_dir=args.out)
+    result = run_scripted_grasp(built, args.pose, args.seed, grasp=args.grasp, out_dir=args.out)
     verdict = "success" if result["success"] else f"failure ({result['reason']})"
     print(
         f"{built.spec.name} pose {args.pose}: {verdict}, lifted {result['lift_height_m']:.3f} m, "

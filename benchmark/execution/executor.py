@@ -465,7 +465,7 @@ def _object_mjcf(obj: Any) -> tuple[Path, str, str]:
     raise TypeError(f"expected an MJCF path, a BuiltObject or an ObjectSpec, got {type(obj)!r}")
 
 
-def run_grasp_job(
+def run_scripted_grasp(
     obj: Path | str | Any,
     pose_index: int,
     seed: int,

@@ -1,11 +1,11 @@
 """`bench detect`: one method of `bench run`, up to and including detection -> its ranked grasps.
 
-On a simulated view (run_detect_job): the object is settled, observed and segmented as a trial
+On a simulated view (detect_on_view): the object is settled, observed and segmented as a trial
 does it, then benchmark.run.trial.complete_and_detect runs the method's completer (the same
 CompletionContext and seeds) and the detector the method builds (the same DetectorConfig, the
 table-plane filter included): the grasps are the ones the trial tries to execute, best first.
 
-On a user's cloud (run_cloud_detect_job, read_cloud): a segmented object cloud in the robot's
+On a user's cloud (detect_on_cloud, read_cloud): a segmented object cloud in the robot's
 world (base) frame, in metres, and the camera position in that frame; no simulator. GPD's table
 filter needs the table-top height: table_z replaces the simulated table's; without it the filter
 is off (a warning says so). Completers that need the simulator (the oracles' true surface,
@@ -105,7 +105,7 @@ def read_cloud(path: Path) -> np.ndarray:
     return points
 
 
-def run_detect_job(
+def detect_on_view(
     built: BuiltObject,
     pose_index: int,
     seed: int = 0,
@@ -149,7 +149,7 @@ def run_detect_job(
     return summary
 
 
-def run_cloud_detect_job(
+def detect_on_cloud(
     points_world: np.ndarray,
     camera_pos_world: np.ndarray,
     method: str | Method = "gpd",
@@ -166,7 +166,7 @@ def run_cloud_detect_job(
     under the object, for the GPD detector's table filter (None: the filter is off, with a
     warning in the summary's "warnings"). seed: the completer's stream (np.random.default_rng).
     source: what the cloud is (a file name), for the summary and the figure title. Raises
-    SimulatorOnlyError for a completer that needs the simulator, MethodError as run_detect_job.
+    SimulatorOnlyError for a completer that needs the simulator, MethodError as detect_on_view.
     """
     points = np.asarray(points_world, dtype=np.float64)
     camera = np.asarray(camera_pos_world, dtype=np.float64)

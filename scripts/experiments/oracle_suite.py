@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.execution.executor import SUCCESS_CRITERION, run_grasp_job
+from benchmark.execution.executor import SUCCESS_CRITERION, run_scripted_grasp
 
 COLUMNS = (
     "object",
@@ -93,7 +93,7 @@ def main() -> None:
                 if args.frames_dir is not None:
                     out_dir = args.frames_dir / f"{obj.spec.name}_pose{pose}"
                 t0 = time.perf_counter()
-                summary = run_grasp_job(obj, pose, args.seed, "scripted", out_dir)
+                summary = run_scripted_grasp(obj, pose, args.seed, "scripted", out_dir)
                 row = {key: summary.get(key) for key in COLUMNS}
                 row.update(object=obj.spec.name, pose=pose, wall_s=time.perf_counter() - t0)
                 rows.append(row)

@@ -21,7 +21,7 @@ from benchmark.methods.registry import (
     resolve_method,
 )
 from benchmark.results.run_folder import artifact_dir, safe_name
-from benchmark.run.detect import CloudFileError, read_cloud, run_detect_job
+from benchmark.run.detect import CloudFileError, detect_on_view, read_cloud
 from benchmark.run.trial import TrialRunner
 from benchmark.sim.objects import resolve_and_build
 from benchmark.sim.scene import SceneConfig
@@ -66,8 +66,8 @@ def test_cnn_on_the_oracle_cloud_uses_the_shipped_classifier(jello):
     oracle = dataclasses.replace(
         resolve_method("gpd+oracle"), detector_factory=lambda: GPDDetector(cfg)
     )
-    a = run_detect_job(jello, 1, seed=3, method=oracle)
-    b = run_detect_job(jello, 1, seed=3, method=oracle)
+    a = detect_on_view(jello, 1, seed=3, method=oracle)
+    b = detect_on_view(jello, 1, seed=3, method=oracle)
     assert a["grasps"] and a["grasps"] == b["grasps"]
     assert all(g["source"] == "gpd-cnn" for g in a["grasps"])
     assert a["n_points_detected"] == ORACLE_PREDICTED + ORACLE_OBSERVED
@@ -83,7 +83,7 @@ def test_detect_ranks_the_grasps_of_the_benchmark_trial(tmp_path, jello, one_tor
     saved = artifact_dir(tmp_path, jello.spec.id, pose) / f"{safe_name(name)}.json"
     trial_grasps = json.loads(saved.read_text())["grasps"]
     assert row.reason != "error" and trial_grasps
-    result = run_detect_job(jello, pose, seed, name)
+    result = detect_on_view(jello, pose, seed, name)
     assert result["grasps"] == trial_grasps
     assert result["n_points_detected"] == row.n_points_completed
     assert result["config"]["table_z"] == TABLE_Z  # the benchmark's table-plane filter
@@ -116,7 +116,7 @@ def test_a_cloud_file_gives_the_grasps_of_the_simulated_view(
     code = _detect(["--cloud", str(ply), camera_flag, "--table-z", str(TABLE_Z), "--out", str(out)])
     assert code == 0 and "warning" not in capsys.readouterr().err
     from_file = json.loads((out / "grasps.json").read_text())
-    assert from_file["grasps"] == run_detect_job(jello, 0, 0, "gpd")["grasps"]
+    assert from_file["grasps"] == detect_on_view(jello, 0, 0, "gpd")["grasps"]
     assert from_file["n_points_detected"] == len(points) and (out / "grasps.png").is_file()
 
 
@@ -194,7 +194,7 @@ def test_complete_without_checkpoint_says_what_to_do(tmp_path, monkeypatch, caps
 
 def test_unknown_method_is_rejected():
     with pytest.raises(MethodError, match="known: gpd"):
-        run_detect_job(None, 0, method="mesh")  # type: ignore[arg-type]
+        detect_on_view(None, 0, method="mesh")  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(
