@@ -82,3 +82,14 @@ def filmed_run(tmp_path_factory) -> Path:
     outcome = run_benchmark(out, config, progress=False)
     assert outcome.n_run == 2 and outcome.n_missing == 0
     return out
+
+
+class FakeRow(dict):
+    """A stand-in for a TrialRow in the scheduling tests: a dict whose keys are also attributes
+    (the scheduler reads row.pose_index and row.method)."""
+
+    def __getattr__(self, name: str):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(name) from None

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import start_run_and_wait_for_a_row
+from conftest import FakeRow, start_run_and_wait_for_a_row
 
 from benchmark.results.trials import TIMING_COLUMNS, read_trials
 from benchmark.run.config import RunConfig
@@ -39,13 +39,13 @@ def fake_rows_into(out_dir: Path):
             path = out_dir / "trials" / job.object_id / str(pose) / f"{name}.txt"
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(f"{job.object_id} {pose} {name}")
-            yield {"object_id": job.object_id, "pose_index": pose, "method": name}
+            yield FakeRow(object_id=job.object_id, pose_index=pose, method=name)
 
     return rows
 
 
 def lost(job: Job, pose: int, name: str, message: str) -> dict:
-    return {"object_id": job.object_id, "pose_index": pose, "method": name, "lost": message}
+    return FakeRow(object_id=job.object_id, pose_index=pose, method=name, lost=message)
 
 
 def no_setup() -> None:

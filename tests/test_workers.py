@@ -9,6 +9,7 @@ import os
 import signal
 
 import pytest
+from conftest import FakeRow
 
 from benchmark.run.local_workers import describe_exit, run_in_workers
 from benchmark.run.scheduling import Job, WorkerStartupError
@@ -21,11 +22,11 @@ def fake_rows(job: Job):
     for pose, name in job.trials():
         if (pose, name) in DEADLY:
             os.kill(os.getpid(), DEADLY[(pose, name)])
-        yield {"object_id": job.object_id, "pose_index": pose, "method": name, "pid": os.getpid()}
+        yield FakeRow(object_id=job.object_id, pose_index=pose, method=name, pid=os.getpid())
 
 
 def lost(job: Job, pose: int, name: str, message: str) -> dict:
-    return {"object_id": job.object_id, "pose_index": pose, "method": name, "lost": message}
+    return FakeRow(object_id=job.object_id, pose_index=pose, method=name, lost=message)
 
 
 def failing_setup() -> None:
