@@ -26,19 +26,9 @@ from benchmark.perception.sensor import (
     PointCloud,
     apply_d430_noise,
     depth_to_points,
+    look_at,
     pixels_to_camera,
 )
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """T_world_cam of a MuJoCo camera (looks along -z, y up) at ``eye`` looking at ``target``."""
-    back = (eye - target) / np.linalg.norm(eye - target)
-    right = np.cross([0.0, 0.0, 1.0], back)
-    right /= np.linalg.norm(right)
-    T = np.eye(4)
-    T[:3, :3] = np.stack([right, np.cross(back, right), back], axis=1)
-    T[:3, 3] = eye
-    return T
 
 
 def ray_box_depth(
