@@ -12,12 +12,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from assets.paths import DataPaths
-from benchmark.data.completion import (
-    CompletionDataConfig,
-    ViewSampling,
-    generate,
-    sample_viewpoint,
-)
+from benchmark.data.completion import generate
+from benchmark.data.completion_views import CompletionDataConfig, ViewSampling, sample_viewpoint
 from benchmark.perception.sensor import look_at
 from completion.dataset import NpzShardDataset
 from completion.normalize import fit_partial

@@ -236,7 +236,8 @@ def add_generate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_generate(args: argparse.Namespace) -> int:
     """Generate the splits (progress bar over the views unless --quiet); prints the manifest."""
-    from benchmark.data.completion import SPLITS, CompletionDataConfig, generate
+    from benchmark.data.completion import SPLITS, generate
+    from benchmark.data.completion_views import CompletionDataConfig
     from benchmark.sim.seeding import check_data_seed
 
     splits = args.splits.split(",")
