@@ -1,7 +1,6 @@
 """The worker pool of `bench run` (benchmark.run.local_workers) with trials that are plain
-functions: a
-trial that kills its process costs exactly that trial, the rest of the run finishes, and workers
-that cannot start stop the run with a message instead of looping."""
+functions: a trial that kills its process costs exactly that trial, the rest of the run finishes,
+and workers that cannot start stop the run with a message instead of looping."""
 
 from __future__ import annotations
 

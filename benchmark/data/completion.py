@@ -3,8 +3,8 @@
 One sample = one view of one settled object:
 - partial (2048, 3): the object cloud that the benchmark's perception produces (D430 noise model,
   the same segmentation: `benchmark.perception.pipeline.perceive` with `SegmentationConfig`), FPS
-  to 2048
-  points (fewer points: all of them plus duplicates, as `completion.completer.sample_input` does);
+  to 2048 points (fewer points: all of them plus duplicates, as
+  `completion.completer.sample_input` does);
 - gt (8192, 3): points sampled uniformly on the complete visual mesh, object frame, mapped to the
   world with the settled `Scene.T_world_object`.
 Both are stored in the WORLD frame (metres), so `completion.dataset.NpzShardDataset` normalises

@@ -7,10 +7,10 @@ Viewpoints (`CompletionDataConfig.viewpoints`):
   observation pose, the wrist camera, object pose k of the pose seed settled by physics, one view
   per pose (`World.snapshot`, with the trial's noise and segmentation streams).
 - "free": the wrist camera itself is re-posed per view: with the arm's root body moved far below
-the floor (out of every view; restored before the next settle), the camera's pose relative to its
-parent body (`model.cam_pos`, `model.cam_quat`) is set so that it sits on a spherical cap around the
-object (distance, elevation, any azimuth), looking at the object's GT centre with a small jitter and
-roll. The intrinsics, resolution and noise model are the benchmark's D430.
+  the floor (out of every view; restored before the next settle), the camera's pose relative to
+  its parent body (`model.cam_pos`, `model.cam_quat`) is set so that it sits on a spherical cap
+  around the object (distance, elevation, any azimuth), looking at the object's GT centre with a
+  small jitter and roll. The intrinsics, resolution and noise model are the benchmark's D430.
 """
 
 from __future__ import annotations

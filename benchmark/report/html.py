@@ -39,9 +39,8 @@ TRIAL_FIELDS = (
 
 
 class PairedTest(Protocol):
-    """What the page reads of a benchmark.report.tables.PairedTest (report.py imports this module,
-    so
-    this one names the fields instead of importing the class)."""
+    """What the page reads of a benchmark.report.tables.PairedTest (report.tables imports this
+    module, so this one names the fields instead of importing the class)."""
 
     method: str
     only_baseline: int

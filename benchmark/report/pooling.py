@@ -2,9 +2,8 @@
 
 The runs' trials.csv are concatenated and reported exactly as `bench run` reports one folder
 (benchmark.report.tables.write_report): Wilson intervals over all pooled trials, and the exact
-McNemar
-test paired by (object, pose, seed), so a pose under seed 0 and the same index under seed 1 are
-different pairs. The runs must have the same methods and objects, and different seeds.
+McNemar test paired by (object, pose, seed), so a pose under seed 0 and the same index under seed
+1 are different pairs. The runs must have the same methods and objects, and different seeds.
 """
 
 from __future__ import annotations

@@ -6,9 +6,10 @@ trial's row, the artifact files that trial wrote, so a cluster needs no shared f
 per row: `begin(job)` returns the job's first row, `next_row()` each further one, None at the end.
 A dead actor (a segfaulting trial, a killed process, a lost node) surfaces as a Ray error on the
 call that was running, and benchmark.run.scheduling decides what it costs, exactly as for the local
-processes (benchmark.run.local_workers). Every node needs the package and the same YCB / Menagerie
-folders
-(YCB_ROOT, MENAGERIE_ROOT) and MUJOCO_GL in the environment of its `ray start`.
+processes (benchmark.run.local_workers). Every node needs the package, the same YCB / Menagerie
+folders (YCB_ROOT, MENAGERIE_ROOT) and MUJOCO_GL in the environment of its `ray start`, and the
+build cache at the same path: the driver builds every object once and the actors get the built
+objects.
 """
 
 from __future__ import annotations

@@ -9,8 +9,7 @@ finishes. A worker that dies before it is ready (its imports failed) is no trial
 is requeued, and the run stops after `STARTUP_FAILURES` such deaths in a row.
 
 Backends (benchmark.run.local_workers: local processes; benchmark.run.ray_backend: a Ray cluster)
-move jobs and
-rows; this module decides what each event means.
+move jobs and rows; this module decides what each event means.
 """
 
 from __future__ import annotations

@@ -5,8 +5,7 @@ outcome as a caption.
 Recording never changes the physics: every frame is rendered from a copy of the trial's MjData
 (mujoco.Renderer.update_scene takes a non-const mjData), and the recorder only reads the state it
 is handed (benchmark.execution.executor.Recorder). MP4 goes through imageio-ffmpeg (its ffmpeg
-comes from
-PyPI), GIF and WebP through Pillow.
+comes from PyPI), GIF and WebP through Pillow.
 """
 
 from __future__ import annotations
