@@ -215,7 +215,7 @@ def _dispatch(
 ) -> int:
     """Run the jobs on the configured backend; returns the number of workers that died (each cost
     one trial, recorded as `error`)."""
-    job_rows = functools.partial(_job_rows, config=config, built=built, out_dir=out_dir)
+    job_rows = _job_rows_into(out_dir, config, built)
     lost_row = functools.partial(error_row, seed=config.seed)
     if not jobs:
         return 0
@@ -235,7 +235,8 @@ def _dispatch(
 def _job_rows_into(
     out_dir: Path, config: RunConfig, built: dict[str, BuiltObject]
 ) -> Callable[[Job], Iterator[TrialRow]]:
-    """A Ray actor's job runner, writing artifacts into its own out_dir."""
+    """The job runner that writes its trials' artifacts into out_dir (this run's folder; a Ray
+    actor passes its own temporary one)."""
     return functools.partial(_job_rows, config=config, built=built, out_dir=out_dir)
 
 
