@@ -92,6 +92,8 @@ class BuildParams:
     max_hull_vertices: coacd decimates each hull to at most this many vertices (cheaper contacts).
     refine_tolerance_m / refine_max_depth: assets.ycb.refine's tolerance (p99 distance of a
         hull's outer surface to the mesh) and split depth; refine_max_depth 0 keeps coacd's hulls.
+        Depth 3 left the clamp's jaws and the pitcher's handle at p99 3.1-3.2 mm; depth 4 takes
+        them to <= 2.7 mm (BUILD_REPORT.md compares both).
     sliver_min_faces: connected parts with fewer faces are dropped when cleaning.
     seed: coacd's random seed, for reproducible hulls.
     """
@@ -106,7 +108,7 @@ class BuildParams:
     mcts_max_depth: int = 2
     max_hull_vertices: int = 256
     refine_tolerance_m: float = 0.0025
-    refine_max_depth: int = 3
+    refine_max_depth: int = 4
     sliver_min_faces: int = 10
     seed: int = 0
 

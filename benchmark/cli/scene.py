@@ -48,7 +48,7 @@ def add_grasp(sub: Subparsers) -> None:
         "--grasp",
         choices=SCRIPTED_GRASP_NAMES,
         default="scripted",
-        help="scripted: planned on the full collision shape (the physics sanity reference); "
+        help="scripted: planned on the full object shape (the physics sanity reference); "
         "oracle: its old name",
     )
     grasp.add_argument("--out", type=Path, required=True, help="output folder")

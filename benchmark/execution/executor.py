@@ -479,7 +479,7 @@ def run_scripted_grasp(
 
     obj: an object MJCF path, a BuiltObject or an ObjectSpec (built through the cache).
     grasp: "scripted" (or its old name "oracle": benchmark.execution.scripted_grasps on the
-    settled full shape) or a ranked list of Grasps.
+    settled object's visual mesh) or a ranked list of Grasps.
     out_dir: when given, receives result.json and (with `frames`) frames.png, six RGB snapshots
     from a fixed camera (start, pre-grasp, grasp, closed, lifted, held). Needs MUJOCO_GL=egl.
     Returns the dict written to result.json.
@@ -495,7 +495,7 @@ def run_scripted_grasp(
             raise ValueError(f"grasp must be 'scripted' or a list of Grasps, got {grasp!r}")
         # The trial's own detection stream (benchmark.sim.seeding), keyed like every other stage.
         rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
-        points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, "hulls")
+        points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, "visual")
         grasps = scripted_grasps(points, normals, scene.config.table_top_z)
     else:
         grasps = list(grasp)

@@ -1,7 +1,7 @@
 """Physics sanity suite: the scripted grasp (full object geometry) on every object and pose.
 
 For each object and pose the object is dropped and settled, benchmark.execution.scripted_grasps
-ranks grasps on its complete collision shape, and the executor runs the first feasible one
+ranks grasps on its complete visual mesh, and the executor runs the first feasible one
 (benchmark.execution.executor).
 Writes <out>.csv (one row per trial) and <out>.md (object x pose table, with this command line).
 This file, its result results/oracle_suite.md and that table's title keep the name from when

@@ -8,7 +8,7 @@ names a build cache: then existing builds are reported with the times recorded w
 built.
 
     OMP_NUM_THREADS=2 python scripts/experiments/ycb_build_report.py [--objects all] \
-        [--compare mug,chips_can] [--cache ~/.cache/sim3dsgrasp/build]
+        [--compare mug,chips_can,clamp,pitcher_with_lid] [--cache ~/.cache/sim3dsgrasp/build]
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ VARIANTS: dict[str, BuildParams] = {
         threshold=0.1, max_convex_hull=16, refine_max_depth=0
     ),
     "coacd 0.05, <= 64 hulls, not refined": BuildParams(refine_max_depth=0),
-    "default: coacd 0.05, <= 64 hulls, refined (2.5 mm, depth 3)": BuildParams(),
+    "coacd 0.05, <= 64 hulls, refined (2.5 mm, depth 3)": BuildParams(refine_max_depth=3),
+    "default: coacd 0.05, <= 64 hulls, refined (2.5 mm, depth 4)": BuildParams(),
 }
 
 
@@ -137,7 +138,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", default="all", help="catalogue selector (default: all)")
     parser.add_argument(
-        "--compare", default="mug,chips_can", help="comma-separated objects for variants"
+        "--compare",
+        default="mug,chips_can,clamp,pitcher_with_lid",
+        help="comma-separated objects for variants",
     )
     parser.add_argument("--cache", type=Path, default=None, help="report from this build cache")
     parser.add_argument("--repeats", type=int, default=1)
