@@ -37,7 +37,7 @@ from benchmark.execution.ik import GraspIk, GraspPlan, IkConfig, Infeasible
 from benchmark.execution.names import SCRIPTED_GRASP_NAMES
 from benchmark.execution.scripted_grasps import SCRIPTED_GRASP_POINTS, scripted_grasps
 from benchmark.results.files import PNG_COMPRESS_LEVEL, write_json
-from benchmark.sim.ground_truth import object_surface_points
+from benchmark.sim.ground_truth import object_surface_points, surface_geoms
 from benchmark.sim.rendering import make_renderer
 from benchmark.sim.scene import Scene, SceneConfig, object_pose
 from benchmark.sim.seeding import Stage, trial_rng
@@ -495,7 +495,9 @@ def run_scripted_grasp(
             raise ValueError(f"grasp must be 'scripted' or a list of Grasps, got {grasp!r}")
         # The trial's own detection stream (benchmark.sim.seeding), keyed like every other stage.
         rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
-        points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, "visual")
+        # The visual mesh where the object has one (SCRIPTED_GRASP_POINTS says why).
+        surface = "visual" if surface_geoms(scene, "visual") else "hulls"
+        points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, surface)
         grasps = scripted_grasps(points, normals, scene.config.table_top_z)
     else:
         grasps = list(grasp)

@@ -42,17 +42,25 @@ def _geom_mesh(model: mujoco.MjModel, g: int) -> trimesh.Trimesh:
     raise ValueError(f"geom {g} has type {kind}: use a mesh, box, cylinder, sphere or capsule")
 
 
-def object_surface_mesh(scene: Scene, surface: Surface) -> trimesh.Trimesh:
-    """The object's `surface` as one mesh in the world frame (m), in the current pose."""
+def surface_geoms(scene: Scene, surface: Surface) -> list[int]:
+    """The object's geoms that make up `surface` (the colliding ones for "hulls", the others for
+    "visual"; an object given as bare collision geoms has no visual ones)."""
     if surface not in SURFACES:
         raise ValueError(f"surface must be one of {SURFACES}, got {surface!r}")
+    model = scene.model
+    return [
+        int(g)
+        for g in scene.object_geom_ids
+        if bool(model.geom_contype[g] or model.geom_conaffinity[g]) == (surface == "hulls")
+    ]
+
+
+def object_surface_mesh(scene: Scene, surface: Surface) -> trimesh.Trimesh:
+    """The object's `surface` as one mesh in the world frame (m), in the current pose."""
     model, data = scene.model, scene.data
     meshes = []
-    for g in scene.object_geom_ids:
-        collides = bool(model.geom_contype[g] or model.geom_conaffinity[g])
-        if collides != (surface == "hulls"):
-            continue
-        mesh = _geom_mesh(model, int(g))
+    for g in surface_geoms(scene, surface):
+        mesh = _geom_mesh(model, g)
         if surface == "hulls":
             mesh.fix_normals()  # consistent winding, normals pointing out of the closed hull
         T = np.eye(4)
