@@ -26,6 +26,7 @@ def _trials() -> pd.DataFrame:
                     "method": method,
                     "success": ok,
                     "reason": "" if ok else "missed",
+                    "grasp_width_m": 0.05 + 0.01 * pose,
                     "completion_p50_mm": p90 and p90 / 2,
                     "completion_p90_mm": p90,
                     "completion_coverage_5mm": p90 and 0.9,
@@ -48,7 +49,10 @@ def test_curve_orders_oracle_by_noise_then_baseline_then_the_rest(tmp_path) -> N
     row = table.set_index("method").loc["gpd+completion"]
     assert (row["n"], row["successes"], row["missed"]) == (4, 2, 2)  # the error row left out
     assert row["completion_p90_mm"] == pytest.approx(4.0)
+    assert row["grasp_width_mm"] == pytest.approx(65.0)  # median of 50, 60, 70, 80 mm
     assert pd.isna(table.set_index("method").loc["gpd", "completion_p90_mm"])
-    assert "| gpd+oracle@3mm | 3 | 50% [" in curve_markdown(table)
+    assert "| gpd+oracle@3mm | 3 | 50% [15-85] (2/4) | 2 | 65.0 | 2.50 | 5.00 | 0.90 |" in (
+        curve_markdown(table)
+    )
     plot_curve(table, tmp_path / "curve.png")
     assert (tmp_path / "curve.png").stat().st_size > 0

@@ -2,7 +2,8 @@
 
 From `bench run` trials of `gpd`, the visual-mesh oracle at several noise levels (`gpd+oracle`,
 `gpd+oracle@Xmm`) and any other completion methods, one row per method: success with its 95%
-Wilson interval, the `missed` count, and the completion accuracy of its trials (medians of p50 /
+Wilson interval, the `missed` count, the median opening of the executed hands (GPD's width: the
+object's extent between the fingers), and the completion accuracy of its trials (medians of p50 /
 p90 mm and coverage@5mm, completion.metrics). The figure puts every method at its measured p90:
 the oracle's points trace what GPD tolerates, the other methods are operating points on that
 curve, `gpd` (no completion) is the horizontal band.
@@ -28,6 +29,7 @@ CURVE_COLUMNS = (
     "ci_low",
     "ci_high",
     "missed",
+    "grasp_width_mm",
     *ACCURACY_FIELDS,
 )
 
@@ -51,6 +53,8 @@ def curve_table(trials: pd.DataFrame) -> pd.DataFrame:
                 "ci_low": low,
                 "ci_high": high,
                 "missed": int((group["reason"] == "missed").sum()),
+                "grasp_width_mm": 1000.0
+                * pd.to_numeric(group["grasp_width_m"], errors="coerce").median(),
                 **accuracy.to_dict(),
             }
         )
@@ -65,8 +69,8 @@ def curve_markdown(table: pd.DataFrame) -> str:
     """The curve as a markdown table."""
     lines = [
         "| method | oracle noise sigma (mm/axis) | success [95% CI] (k/n) | missed | "
-        "p50 mm | p90 mm | coverage@5mm |",
-        "|---|---|---|---|---|---|---|",
+        "grasp width mm | p50 mm | p90 mm | coverage@5mm |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in table.itertuples(index=False):
         sigma = "" if pd.isna(r.oracle_sigma_mm) else f"{r.oracle_sigma_mm:g}"
@@ -76,8 +80,11 @@ def curve_markdown(table: pd.DataFrame) -> str:
         )
         acc = [getattr(r, f) for f in ACCURACY_FIELDS]
         cells = ["" if pd.isna(v) else f"{v:.2f}" for v in acc]
+        width = "" if pd.isna(r.grasp_width_mm) else f"{r.grasp_width_mm:.1f}"
         lines.append(
-            f"| {r.method} | {sigma} | {success} | {r.missed} | " + " | ".join(cells) + " |"
+            f"| {r.method} | {sigma} | {success} | {r.missed} | {width} | "
+            + " | ".join(cells)
+            + " |"
         )
     return "\n".join(lines) + "\n"
 
