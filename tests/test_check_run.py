@@ -42,6 +42,13 @@ def test_missing_and_duplicated_trials_and_lost_artifacts_are_named(run_copy: Pa
     assert "bench check: trials.csv has" in capsys.readouterr().err
 
 
+def test_a_run_without_artifacts_gets_one_line_saying_what_to_do(run_copy: Path) -> None:
+    shutil.rmtree(artifact_dir(run_copy, "009_gelatin_box", 0).parent.parent)
+    [line] = run_folder_problems(run_copy)
+    assert "--no-artifacts" in line
+    assert run_folder_problems(run_copy, artifacts=False) == []
+
+
 def test_an_error_row_and_an_incomplete_status_are_problems(run_copy: Path) -> None:
     text = (run_copy / "trials.csv").read_text().splitlines(keepends=True)
     header = text[0].rstrip("\n").split(",")

@@ -17,7 +17,14 @@ import pandas as pd
 from PIL import Image
 
 from benchmark.results.files import read_ply
-from benchmark.results.run_folder import RUN_JSON, TRIALS_CSV, RunError, artifact_dir, safe_name
+from benchmark.results.run_folder import (
+    ARTIFACTS_DIR,
+    RUN_JSON,
+    TRIALS_CSV,
+    RunError,
+    artifact_dir,
+    safe_name,
+)
 from benchmark.results.trials import COLUMNS, KEY_COLUMNS, read_trials
 
 
@@ -74,6 +81,11 @@ def _report_problems(run: Path, methods: list[str]) -> list[str]:
 
 
 def _artifact_problems(run: Path, trials: list[tuple[str, int, int, str]]) -> list[str]:
+    if trials and not (run / ARTIFACTS_DIR).is_dir():
+        return [
+            f"no per-trial artifacts ({run / ARTIFACTS_DIR} is missing): a run made with "
+            "--no-save-artifacts is checked with --no-artifacts"
+        ]
     found = []
     for o, p, _, m in trials:
         pose_dir = artifact_dir(run, o, p)

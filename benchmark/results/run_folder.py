@@ -25,5 +25,8 @@ def safe_name(method: str) -> str:
     return "".join(c if c.isalnum() or c in "+-_." else "_" for c in method)
 
 
+ARTIFACTS_DIR = "trials"  # the per-trial artifacts, one folder per object and pose
+
+
 def artifact_dir(run_dir: Path, object_id: str, pose_index: int) -> Path:
-    return run_dir / "trials" / object_id / str(pose_index)
+    return run_dir / ARTIFACTS_DIR / object_id / str(pose_index)
