@@ -35,8 +35,8 @@ from grasping.hand import R2F85_HAND_DEPTH_M, HandGeometry
 # Points sampled on the visual mesh to plan on. Not the collision hulls, although the fingers touch
 # those: the hulls follow the mesh within ~2.5 mm, but on a thin part (the pitcher's handle) the
 # facets of their union tilt the normals out of the antipodal test's 20 deg cone. Dense enough for
-# that test's 6 viable contacts per jaw on a 2 cm handle (10,000 points found 1 of 10 pitcher poses
-# a grasp, 30,000 found 8).
+# that test's 6 viable contacts per jaw on a 2 cm handle (the pitcher's suite: 1/10 with 10,000
+# points, 8/10 with 30,000; results/oracle_suite.md).
 SCRIPTED_GRASP_POINTS = 30_000
 # Pad contact patch: from the fingertips back this far along the approach (m), ~ the pad length.
 _PAD_LENGTH_M = 0.035
