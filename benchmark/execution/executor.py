@@ -465,6 +465,16 @@ def _object_mjcf(obj: Any) -> tuple[Path, str, str]:
     raise TypeError(f"expected an MJCF path, a BuiltObject or an ObjectSpec, got {type(obj)!r}")
 
 
+def plan_scripted_grasps(scene: Scene, object_id: str, pose_index: int, seed: int) -> list[Grasp]:
+    """The scripted grasps of the settled object in `scene` (benchmark.execution.scripted_grasps),
+    planned on its visual mesh where it has one (SCRIPTED_GRASP_POINTS says why), else on its
+    collision geoms, sampled from the trial's own detection stream (benchmark.sim.seeding)."""
+    rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
+    surface = "visual" if surface_geoms(scene, "visual") else "hulls"
+    points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, surface)
+    return scripted_grasps(points, normals, scene.config.table_top_z)
+
+
 def run_scripted_grasp(
     obj: Path | str | Any,
     pose_index: int,
@@ -493,12 +503,7 @@ def run_scripted_grasp(
     if isinstance(grasp, str):
         if grasp not in SCRIPTED_GRASP_NAMES:
             raise ValueError(f"grasp must be 'scripted' or a list of Grasps, got {grasp!r}")
-        # The trial's own detection stream (benchmark.sim.seeding), keyed like every other stage.
-        rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
-        # The visual mesh where the object has one (SCRIPTED_GRASP_POINTS says why).
-        surface = "visual" if surface_geoms(scene, "visual") else "hulls"
-        points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, surface)
-        grasps = scripted_grasps(points, normals, scene.config.table_top_z)
+        grasps = plan_scripted_grasps(scene, object_id, pose_index, seed)
     else:
         grasps = list(grasp)
     recorder = None

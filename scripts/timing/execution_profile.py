@@ -1,10 +1,10 @@
 """Where a grasp execution's physics time goes: MuJoCo's own timers over whole scripted trials.
 
-For each object and pose: settle, plan the scripted grasp (benchmark.execution.scripted_grasps),
-execute it, and read mjData.timer: the share of mj_step spent in collision detection (broad and
-narrow phase), the constraint solver and the rest, with the object's collision geom count and the
-mean number of contacts per step. Timers are wall clock: on a shared machine compare shares, not
-seconds.
+For each object and pose: settle, plan the scripted grasps
+(benchmark.execution.executor.plan_scripted_grasps), execute them, and read mjData.timer: the
+share of mj_step spent in collision detection (broad and narrow phase), the constraint solver and
+the rest, with the object's collision geom count and the mean number of contacts per step. Timers
+are wall clock: on a shared machine compare shares, not seconds.
 
     OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb \\
         python scripts/timing/execution_profile.py --objects gelatin,mug,clamp --poses 2
@@ -19,11 +19,8 @@ import mujoco
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.execution.executor import GraspExecutor
-from benchmark.execution.scripted_grasps import SCRIPTED_GRASP_POINTS, scripted_grasps
-from benchmark.sim.ground_truth import object_surface_points
+from benchmark.execution.executor import GraspExecutor, plan_scripted_grasps
 from benchmark.sim.scene import Scene, object_pose
-from benchmark.sim.seeding import Stage, trial_rng
 
 TIMERS = {
     "step": mujoco.mjtTimer.mjTIMER_STEP,
@@ -55,9 +52,7 @@ def main() -> None:
         for pose_index in range(args.poses):
             scene.reset(object_pose(pose_index, args.seed, scene.config.workspace))
             scene.settle()
-            rng = trial_rng(args.seed, spec.id, pose_index, Stage.DETECTION)
-            points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, "visual")
-            grasps = scripted_grasps(points, normals, scene.config.table_top_z)
+            grasps = plan_scripted_grasps(scene, spec.id, pose_index, args.seed)
             for timer in scene.data.timer:
                 timer.duration, timer.number = 0.0, 0
             contacts: list[int] = []
