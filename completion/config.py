@@ -117,4 +117,5 @@ class CompletionConfig:
         unknown = set(d) - fields
         if unknown:
             raise ValueError(f"unknown CompletionConfig fields {sorted(unknown)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        return cls(**kwargs)

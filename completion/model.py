@@ -107,7 +107,9 @@ class Grouper(nn.Module):
             [EdgeConv(c0, c1, g), EdgeConv(c1, c2, g), EdgeConv(c2, c3, g), EdgeConv(c3, c4, g)]
         )
 
-    def _downsample(self, xyz: torch.Tensor, f: torch.Tensor, n: int, edge: EdgeConv):
+    def _downsample(
+        self, xyz: torch.Tensor, f: torch.Tensor, n: int, edge: nn.Module
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         idx = farthest_point_sample(xyz, n)
         xyz_q, f_q = gather_points(xyz, idx), gather_points(f, idx)
         return xyz_q, edge(f, f_q, knn(xyz_q, xyz, self.k)[1])

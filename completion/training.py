@@ -23,6 +23,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import time
+from collections.abc import Sized
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -162,6 +163,16 @@ def _resume(
     return state
 
 
+def _sized(dataset: Dataset) -> Sized:
+    """`dataset` as a Sized: a map-style torch dataset defines __len__ (the sampler needs it),
+    which the Dataset type itself does not declare."""
+    if not isinstance(dataset, Sized):
+        raise TypeError(
+            f"{type(dataset).__name__} has no __len__: training needs a map-style dataset"
+        )
+    return dataset
+
+
 def _run_epoch(
     state: TrainState, dataset: Dataset, batch_size: int, seed: int, tc: TrainConfig
 ) -> dict[str, float]:
@@ -171,7 +182,7 @@ def _run_epoch(
     # Shuffle order from (seed, epoch) alone, so a resumed run sees the same batches.
     gen = torch.Generator().manual_seed(seed * 1_000_003 + state.epoch)
     loader = DataLoader(
-        dataset, batch_size=batch_size, sampler=RandomSampler(dataset, generator=gen)
+        dataset, batch_size=batch_size, sampler=RandomSampler(_sized(dataset), generator=gen)
     )
     sums = {"loss": 0.0, "loss_coarse": 0.0, "loss_dense": 0.0}
     n = 0
@@ -258,10 +269,11 @@ def train(
     a GPU, results are not bit-identical across resumes: CUDA kernels are not deterministic).
     """
     tc = train_config or TrainConfig()
-    if epochs < 1 or batch_size < 1 or len(dataset) == 0:
+    n_pairs = len(_sized(dataset))
+    if epochs < 1 or batch_size < 1 or n_pairs == 0:
         raise ValueError(
             f"need epochs >= 1, batch_size >= 1 and a non-empty dataset (got {epochs}, "
-            f"{batch_size}, {len(dataset)} samples)"
+            f"{batch_size}, {n_pairs} samples)"
         )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -42,6 +42,14 @@ class InMemoryPairs(Dataset):
         return self.partial[index], self.gt[index]
 
 
+def data_key(data_dir: Path) -> str:
+    """How manifest.json names a training folder: `<generate --out folder>/<split>` (e.g.
+    `v2_bench_a/train`), relative to the folder that holds the data sets, so a checkpoint records
+    no path of the machine that trained it."""
+    data_dir = Path(data_dir).resolve()
+    return f"{data_dir.parent.name}/{data_dir.name}"
+
+
 def export_checkpoint(run_dir: Path, data_dirs: Sequence[Path], out_dir: Path) -> Path:
     """Model weights in fp16 + config (no optimiser state) -> out_dir/model.pt, with config.json,
     manifest.json (the generator manifests of the training data, by folder) and log.csv;
@@ -61,7 +69,7 @@ def export_checkpoint(run_dir: Path, data_dirs: Sequence[Path], out_dir: Path) -
     manifests = {}
     for data_dir in data_dirs:
         top = data_dir.parent / "manifest.json"
-        manifests[str(data_dir)] = json.loads(
+        manifests[data_key(data_dir)] = json.loads(
             (top if top.is_file() else data_dir / "manifest.json").read_text()
         )
     (out_dir / "manifest.json").write_text(json.dumps(manifests, indent=1) + "\n")
@@ -86,7 +94,9 @@ def run_training(
     """Train on the train-split folders `data_dirs` until `epochs` epochs are done in total (or the
     time budget, minutes, ends the run); checkpoint and log.csv in `out_dir`. Returns the exported
     model.pt when `export_dir` is given, else None. `log` gets one progress line per epoch."""
-    dataset = ConcatDataset([InMemoryPairs(d, norm_mode) for d in data_dirs])
+    dataset: ConcatDataset[tuple[torch.Tensor, torch.Tensor]] = ConcatDataset(
+        [InMemoryPairs(d, norm_mode) for d in data_dirs]
+    )
     log(f"{len(dataset)} training pairs from {[str(d) for d in data_dirs]}")
     start = last = time.perf_counter()
     # One train() call per epoch: each resumes from the last checkpoint, so the time budget can

@@ -8,8 +8,9 @@ YCB_ROOT and MUJOCO_GL=egl set):
 
     python -m examples.plug_in_completer --out /tmp/example_completer
 
-which is `bench run --objects jello --trials 1 --methods gpd,extrude=examples.plug_in_completer:
-make_method`, and prints the two rows. The same factory works in any `bench run --methods`.
+which is `PYTHONPATH=. bench run --objects jello --trials 1 --methods
+gpd,extrude=examples.plug_in_completer:make_method`, and prints the two rows. The same factory
+works in any `bench run --methods`.
 """
 
 from __future__ import annotations

@@ -9,8 +9,9 @@ MENAGERIE_ROOT, YCB_ROOT and MUJOCO_GL=egl set):
 
     python -m examples.plug_in_detector --out /tmp/example_detector
 
-which is `bench run --objects jello --trials 1 --methods gpd,topdown=examples.plug_in_detector:
-make_method` (completer None: the detector gets the partial cloud), and prints the two rows.
+which is `PYTHONPATH=. bench run --objects jello --trials 1 --methods
+gpd,topdown=examples.plug_in_detector:make_method` (completer None: the detector gets the partial
+cloud), and prints the two rows.
 """
 
 from __future__ import annotations

@@ -7,6 +7,9 @@ u = (q - b) . approach, v = (q - b) . binormal, w = (q - b) . axis. With the Han
   fingers:        0 <= u <= hand_depth, aperture/2 <= |v| <= outer_diameter/2, |w| <= hand_height/2
   closing region: 0 <= u <= hand_depth, |v| < aperture/2,                     |w| <= hand_height/2
   palm:           -palm_depth <= u < 0, |v| <= outer_diameter/2,               |w| <= hand_height/2
+The search's collision test widens the fingers and the palm face by finger_clearance_m (0: these
+volumes); CandidateSettings also say where the table enters (a filter after the search, or an
+obstacle in it) and which local-frame axes the hand turns about (GPD's hand_axes).
 """
 
 from __future__ import annotations
@@ -47,6 +50,37 @@ class CandidateSettings:
     # The robot behind the palm (gripper body, wrist) must clear the table too: GPD's
     # workspace_grasps keeps a point 5 cm behind the hand in the box for this; None: fingers only.
     arm_body: ArmBody | None = None
+    # The search keeps the cloud this far (m) from each finger's two faces along the closing
+    # direction and its tip, and from the palm face: a point in that margin collides. The width
+    # is still measured between the real fingers, so the widest object a hand takes is the
+    # aperture minus twice the clearance. 0: GPD's search (a finger may touch the surface).
+    finger_clearance_m: float = 0.0
+    # With table_z: the table is an obstacle of the finger-placement search, as in GPD, where the
+    # table's points stay in the cloud: a placement starts and deepens only as far as its fingers,
+    # palm and arm_body stay above table_z + table_clearance_m, instead of being deepened first
+    # and dropped after. Where the table stops the first placement (fingertips init_bite past the
+    # sample), it starts as deep as the table allows if the fingertips still reach min_bite_m
+    # past the sample (a flat object). False: the table is a filter after the search.
+    table_in_search: bool = False
+    min_bite_m: float = 0.005
+    # GPD's hand_axes: the axes of each sample's local frame the hand turns about, 0 the normal,
+    # 1 the binormal, 2 the curvature axis (GPD's default), num_orientations angles each.
+    hand_axes: tuple[int, ...] = (2,)
+
+    def __post_init__(self) -> None:
+        if self.num_orientations < 1 or self.num_placements < 1:
+            raise ValueError("num_orientations and num_placements must be at least 1")
+        if self.finger_clearance_m < 0 or self.min_bite_m < 0:
+            raise ValueError(
+                f"finger_clearance_m and min_bite_m must be >= 0 m, got "
+                f"{self.finger_clearance_m}, {self.min_bite_m}"
+            )
+        axes = tuple(self.hand_axes)
+        if not axes or len(set(axes)) != len(axes) or not set(axes) <= {0, 1, 2}:
+            raise ValueError(
+                f"hand_axes must be distinct axes among 0 (normal), 1 (binormal) and 2 "
+                f"(curvature axis), e.g. (2,) or (0, 1, 2); got {self.hand_axes!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -80,7 +114,7 @@ class CandidateCounts:
     hands_feasible: int = 0
     rejected_aperture: int = 0
     rejected_approach: int = 0
-    rejected_table: int = 0
+    rejected_table: int = 0  # hands; with table_in_search, the placements the table stopped
     kept: int = 0
 
 
@@ -130,18 +164,91 @@ class _SearchGeometry:
     u_min: float
     u_max: float
     reach_plane: float  # in-plane radius around a sample covering every tested hand volume
+    clearance: float  # finger_clearance_m
+    d_shallowest: float  # the shallowest first placement the table may force (d0: none)
 
     @classmethod
     def build(cls, hand: HandGeometry, s: CandidateSettings) -> _SearchGeometry:
-        a = hand.aperture
+        a, clearance = hand.aperture, s.finger_clearance_m
+        if clearance >= a / 2:
+            raise ValueError(
+                f"finger_clearance_m {clearance} m leaves no room between the fingers of a "
+                f"{a * 1000:.1f} mm opening: use less than half of it"
+            )
         offsets = -a / 2 + (np.arange(s.num_placements) + 0.5) * a / s.num_placements
         d0 = hand.init_bite - hand.hand_depth
         num_deepen = int(np.floor(hand.hand_depth / s.deepen_step_m + 1e-9))
         u_min = d0 - hand.palm_depth
-        u_max = d0 + num_deepen * s.deepen_step_m + hand.hand_depth
-        v_max = hand.outer_diameter / 2 + np.abs(offsets).max()
+        u_max = d0 + num_deepen * s.deepen_step_m + hand.hand_depth + clearance
+        v_max = hand.outer_diameter / 2 + clearance + np.abs(offsets).max()
         reach_plane = float(np.sqrt(max(u_min**2, u_max**2) + v_max**2))
-        return cls(d0, num_deepen, offsets, u_min, u_max, reach_plane)
+        d_shallowest = d0
+        if s.table_in_search and s.table_z is not None:
+            d_shallowest = min(d0, s.min_bite_m - hand.hand_depth)
+        return cls(d0, num_deepen, offsets, u_min, u_max, reach_plane, clearance, d_shallowest)
+
+
+@dataclass(frozen=True)
+class _HandSlots:
+    """The hand orientations to search: groups of slots, each group one sample's frame (rows
+    normal, binormal, hand axis) whose slots turn it about its hand axis by (cos, sin).
+
+    Turning about the curvature axis keeps the hand axis: one group per sample holds all its
+    angles (they share the points near the hand's slab). Turning about the normal or the
+    binormal moves the hand axis: one group per angle, its frame turned already (cos 1, sin 0).
+    """
+
+    group_sample: np.ndarray  # (G,) position in sample_index of each group's sample
+    axes: np.ndarray  # (G, 3, 3) rows normal, binormal, hand axis of each group
+    slot_start: np.ndarray  # (G + 1,) slots of group g: slot_start[g] .. slot_start[g + 1] - 1
+    slot_group: np.ndarray  # (T,)
+    cos: np.ndarray  # (T,)
+    sin: np.ndarray  # (T,)
+    orientation: np.ndarray  # (T,) GPD's orientation index: axis position * O + angle index
+
+
+def _hand_slots(axes: np.ndarray, settings: CandidateSettings) -> _HandSlots:
+    """The slots of samples with local frames axes (S, 3, 3) (rows normal, binormal, hand axis =
+    -curvature axis) turned about each of settings.hand_axes by GPD's angles (_orientations).
+
+    Turning about frame row k turns the other two rows (i < j) in their plane: row_i' = cos row_i
+    + sin row_j, row_j' = -sin row_i + cos row_j (GPD's sense for the normal and the binormal;
+    about the curvature axis GPD turns the other way, which only moves the half-turn's open end).
+    Angle 0 is the same hand about every axis: only the first axis of hand_axes keeps it.
+    """
+    n_orient = settings.num_orientations
+    cos, sin = _orientations(n_orient)
+    angles = np.arange(n_orient)
+    group_axes, group_cos, group_sin, group_orient = [], [], [], []
+    for position, k in enumerate(settings.hand_axes):
+        kept = angles if position == 0 else angles[2 * angles != n_orient]
+        if k == 2:
+            group_axes.append(axes)
+            group_cos.append(cos[kept])
+            group_sin.append(sin[kept])
+            group_orient.append(position * n_orient + kept)
+            continue
+        i, j = (r for r in range(3) if r != k)
+        for a in kept:
+            turned = axes.copy()
+            turned[:, i] = cos[a] * axes[:, i] + sin[a] * axes[:, j]
+            turned[:, j] = -sin[a] * axes[:, i] + cos[a] * axes[:, j]
+            group_axes.append(turned)
+            group_cos.append(np.ones(1))
+            group_sin.append(np.zeros(1))
+            group_orient.append(np.array([position * n_orient + a]))
+    n_samples, per_sample = len(axes), len(group_axes)
+    sizes = np.tile([len(c) for c in group_cos], n_samples)
+    slot_start = np.concatenate([[0], np.cumsum(sizes)])
+    return _HandSlots(
+        group_sample=np.repeat(np.arange(n_samples), per_sample),
+        axes=np.stack(group_axes, axis=1).reshape(-1, 3, 3),
+        slot_start=slot_start,
+        slot_group=np.repeat(np.arange(len(sizes)), sizes),
+        cos=np.tile(np.concatenate(group_cos), n_samples),
+        sin=np.tile(np.concatenate(group_sin), n_samples),
+        orientation=np.tile(np.concatenate(group_orient), n_samples),
+    )
 
 
 def draw_samples(cloud: Cloud, settings: CandidateSettings, rng: np.random.Generator) -> np.ndarray:
@@ -179,18 +286,17 @@ def candidates_at(
     if len(sample_index) == 0:
         return HandCandidates.empty(), CandidateCounts()
     centres = cloud.points_world[sample_index]
-    axes = _sample_axes(cloud, sample_index, settings.frame_radius_m, tree)
-    cos, sin = _orientations(settings.num_orientations)
-    smp, orient, base_u, offset, width, tallies = _search(
-        cloud, centres, axes, cos, sin, hand, settings, geo
-    )
-    counts = _search_counts(len(sample_index), settings, tallies)
-    if len(smp) == 0:
+    slots = _hand_slots(_sample_axes(cloud, sample_index, settings.frame_radius_m, tree), settings)
+    slot, base_u, offset, width, tallies = _search(cloud, centres, slots, hand, settings, geo)
+    counts = _search_counts(len(sample_index), len(slots.cos), settings, tallies)
+    if len(slot) == 0:
         return HandCandidates.empty(), counts
     width = width + settings.width_margin_m
-    approach, closing = _rotated(axes[smp], cos[orient], sin[orient])
+    group = slots.slot_group[slot]
+    smp, orient = slots.group_sample[group], slots.orientation[slot]
+    approach, closing = _rotated(slots.axes[group], slots.cos[slot], slots.sin[slot])
     base = centres[smp] + base_u[:, None] * approach + offset[:, None] * closing
-    frames = np.stack([approach, closing, axes[smp, 2]], axis=2)
+    frames = np.stack([approach, closing, slots.axes[group, 2]], axis=2)
     ok = _feasible(base, approach, frames, width, hand, settings, counts)
     # By sample index, then orientation, then position in sample_index (for repeated indices).
     kept = np.flatnonzero(ok)
@@ -223,38 +329,42 @@ def _orientations(num_orientations: int) -> tuple[np.ndarray, np.ndarray]:
 def _search(
     cloud: Cloud,
     centres: np.ndarray,
-    axes: np.ndarray,
-    cos: np.ndarray,
-    sin: np.ndarray,
+    slots: _HandSlots,
     hand: HandGeometry,
     settings: CandidateSettings,
     geo: _SearchGeometry,
 ) -> tuple:
-    """grasping.hand_search.search_hands at each sample (centres, axes) in each orientation (cos,
-    sin), with the limits and lateral bins of this hand and search."""
+    """grasping.hand_search.search_hands on the slots of the samples at centres (S, 3), with the
+    limits, lateral bins and table of this hand and search."""
     half = np.array([geo.reach_plane, geo.reach_plane, hand.hand_height / 2])
     half_a, half_outer = hand.aperture / 2, hand.outer_diameter / 2
-    edges, finger_tab, gap_tab = _lateral_bins(geo.offsets, half_a, half_outer)
+    # The fingers' collision volumes are widened by the clearance on both faces.
+    edges, finger_tab, gap_tab = _lateral_bins(
+        geo.offsets, half_a - geo.clearance, half_outer + geo.clearance
+    )
     limits = np.array(
         [
             geo.u_min,
             geo.u_max,
             geo.d0,
-            geo.d0 + hand.hand_depth,
             hand.hand_depth,
             settings.deepen_step_m,
             geo.num_deepen,
             half_a,
+            geo.clearance,
+            geo.d_shallowest,
         ]
     )
     return search_hands(
         np.ascontiguousarray(cloud.points_world, dtype=np.float64),
-        np.ascontiguousarray(centres, dtype=np.float64),
-        np.ascontiguousarray(axes),
+        np.ascontiguousarray(centres[slots.group_sample], dtype=np.float64),
+        np.ascontiguousarray(slots.axes),
+        slots.slot_start,
+        slots.cos,
+        slots.sin,
+        _slot_tables(centres, slots, hand, settings),
         half,
         geo.reach_plane**2,
-        cos,
-        sin,
         limits,
         edges,
         finger_tab,
@@ -263,17 +373,39 @@ def _search(
     )
 
 
+def _slot_tables(
+    centres: np.ndarray, slots: _HandSlots, hand: HandGeometry, settings: CandidateSettings
+) -> np.ndarray:
+    """(T, 3) per slot [approach z, closing z, floor] for search_hands' table: a hand of the slot
+    with base centre + base_u * approach + offset * closing clears table_z + table_clearance_m
+    when base_u * approach z + offset * closing z >= floor. (0, 3) without the table in the
+    search."""
+    if not settings.table_in_search or settings.table_z is None:
+        return np.zeros((0, 3))
+    approach, closing = _rotated(slots.axes[slots.slot_group], slots.cos, slots.sin)
+    frames = np.stack([approach, closing, slots.axes[slots.slot_group, 2]], axis=2)
+    origin = np.zeros((len(frames), 3))
+    lowest = _lowest_hand_z(origin, frames, hand)
+    if settings.arm_body is not None:
+        lowest = np.minimum(lowest, _lowest_body_z(origin, frames, settings.arm_body))
+    sample_z = centres[slots.group_sample[slots.slot_group], 2]
+    floor = settings.table_z + settings.table_clearance_m - sample_z - lowest
+    return np.column_stack([approach[:, 2], closing[:, 2], floor])
+
+
 def _search_counts(
-    n_samples: int, settings: CandidateSettings, tallies: np.ndarray
+    n_samples: int, n_slots: int, settings: CandidateSettings, tallies: np.ndarray
 ) -> CandidateCounts:
-    """The counts of the search (search_hands' tallies); the filters' counts are still 0."""
+    """The counts of the search (search_hands' tallies over n_slots orientations); the filters'
+    counts are still 0, but for the table's when it is in the search (placements it stopped)."""
     return CandidateCounts(
         samples=n_samples,
-        hands_tested=n_samples * settings.num_orientations * settings.num_placements,
+        hands_tested=n_slots * settings.num_placements,
         rejected_palm_collision=int(tallies[0]),
         rejected_finger_collision=int(tallies[1]),
         rejected_empty_closing=int(tallies[2]),
         hands_feasible=int(tallies[3]),
+        rejected_table=int(tallies[4]),
     )
 
 
@@ -295,13 +427,14 @@ def _feasible(
     counts: CandidateCounts,
 ) -> np.ndarray:
     """(H,) bool: the collision-free hands that also pass the aperture, approach and table
-    filters; each filter's count (of the hands it is the first to reject) goes into counts."""
+    filters (the table's unless it was in the search); each filter's count (of the hands it is
+    the first to reject) goes into counts."""
     ok = np.isfinite(width) & (width <= hand.max_aperture)
     counts.rejected_aperture = int((~ok).sum())
     bad_approach = _bad_approach(approach, settings)
     counts.rejected_approach = int((ok & bad_approach).sum())
     ok &= ~bad_approach
-    if settings.table_z is not None:
+    if settings.table_z is not None and not settings.table_in_search:
         lowest = _lowest_hand_z(base, frames, hand)
         if settings.arm_body is not None:
             lowest = np.minimum(lowest, _lowest_body_z(base, frames, settings.arm_body))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -76,6 +76,19 @@ class DetectorConfig:
     arm_body: the robot behind the palm (grasping.hand.ArmBody), held to the same table rule
         (GPD's workspace_grasps keeps a point behind the hand in the workspace for this); None:
         the fingers and palm only.
+    finger_clearance_m: the hand search's margin (m): a hand collides when a point is closer
+        than this to either face of a finger (along the closing direction), to a fingertip or to
+        the palm face. The width filter and the grasp keep the real opening, so the widest object
+        a hand takes is the aperture minus twice this. 0: GPD's search.
+    table_in_search / min_bite_m: with table_z, the table is an obstacle of the finger-placement
+        search (in GPD the table's points stay in the cloud): each placement starts and deepens
+        only as far as its fingers, palm and arm_body stay above table_z + table_clearance_m,
+        and where the table stops the first placement (fingertips the hand's init_bite past the
+        sample) it starts as deep as the table allows if the fingertips still reach min_bite_m
+        (m) past the sample. False: the table is a filter after the search.
+    hand_axes: GPD's hand_axes, the local-frame axes the hand turns about (0 the normal, 1 the
+        binormal, 2 the curvature axis), num_orientations angles about each; (2,) is GPD's
+        default, (0, 1, 2) its all-axes mode.
     min_separation_m / min_separation_rad: the selected grasps are distinct: a hand joins the
         num_selected best only when, from every one already selected, its pinch point is at least
         min_separation_m away or its approach differs by at least min_separation_rad (0, 0: a
@@ -112,6 +125,10 @@ class DetectorConfig:
     table_z: float | None = None
     table_clearance_m: float = 0.005
     arm_body: ArmBody | None = None
+    finger_clearance_m: float = 0.0
+    table_in_search: bool = False
+    min_bite_m: float = 0.005
+    hand_axes: tuple[int, ...] = (2,)
     min_separation_m: float = 0.0
     min_separation_rad: float = 0.0
     min_points: int = 20
@@ -136,6 +153,7 @@ class DetectorConfig:
             )
         if self.cnn_dtype not in CNN_DTYPES:
             raise ValueError(f"cnn_dtype must be one of {CNN_DTYPES}, got {self.cnn_dtype!r}")
+        self.candidate_settings()  # checks the search's fields
 
     def candidate_settings(self) -> CandidateSettings:
         return CandidateSettings(
@@ -152,13 +170,29 @@ class DetectorConfig:
             table_z=self.table_z,
             table_clearance_m=self.table_clearance_m,
             arm_body=self.arm_body,
+            finger_clearance_m=self.finger_clearance_m,
+            table_in_search=self.table_in_search,
+            min_bite_m=self.min_bite_m,
+            hand_axes=self.hand_axes,
         )
 
     def to_dict(self) -> dict:
         """The fields, plus cnn_dtype_effective: what "auto" resolves to on this CPU (it changes
-        the scores slightly, so records must say which one ran)."""
+        the scores slightly, so records must say which one ran). The fields of _LATER_FIELDS
+        are left out while all of them are at their defaults: records (run folders'
+        fingerprints) made before they existed describe that detector, so they still match."""
         effective = str(resolve_cnn_dtype(self.cnn_dtype)).removeprefix("torch.")
-        return {**asdict(self), "cnn_dtype_effective": effective}
+        record = {**asdict(self), "cnn_dtype_effective": effective}
+        later = [f for f in fields(self) if f.name in _LATER_FIELDS]
+        if all(record[f.name] == f.default for f in later):
+            for f in later:
+                del record[f.name]
+        return record
+
+
+# DetectorConfig fields added after the committed result tables were made; at their defaults
+# the detector is the one that made them.
+_LATER_FIELDS = frozenset({"finger_clearance_m", "table_in_search", "min_bite_m", "hand_axes"})
 
 
 @dataclass
@@ -198,16 +232,24 @@ def _no_grasp_reason(d: DetectionDiagnostics, cfg: DetectorConfig, hand: HandGeo
                 "check the normals / camera position, and that the object fits in the "
                 f"{hand.aperture * 1000:.0f} mm opening"
             )
+        table = ""
+        if d.rejected_table:
+            table = f", {d.rejected_table} met the table (table_z={cfg.table_z}) too soon"
         return (
             f"no collision-free hand among {d.hands_tested} placements ({collided} collided, "
-            f"{d.rejected_empty_closing} had no points between the fingers)"
+            f"{d.rejected_empty_closing} had no points between the fingers{table})"
         )
+    table = (
+        f"{d.rejected_table} reached below the table with the fingers or the robot behind them"
+        f" (table_z={cfg.table_z})"
+    )
+    if cfg.table_in_search and cfg.table_z is not None:
+        table = f"none reached below the table (table_z={cfg.table_z}: the search stops there)"
     return (
         f"{d.hands_feasible} collision-free hands, but {d.rejected_aperture} needed more than "
         f"{hand.max_aperture * 1000:.0f} mm, {d.rejected_approach} failed the approach filter "
         f"(approach_z_max={cfg.approach_z_max}, approach_direction={cfg.approach_direction} "
-        f"within {cfg.approach_thresh_rad:.2f} rad) and {d.rejected_table} reached below the "
-        f"table with the fingers or the robot behind them (table_z={cfg.table_z})"
+        f"within {cfg.approach_thresh_rad:.2f} rad) and {table}"
     )
 
 
@@ -493,7 +535,9 @@ def detect(
     grasps = [
         from_gpd_hand(
             cands.base_world[i],
-            *cands.frames_world[i].T,
+            approach=cands.frames_world[i, :, 0],
+            binormal=cands.frames_world[i, :, 1],
+            axis=cands.frames_world[i, :, 2],
             width=cands.width_m[i],
             score=scores[i],
             hand=hand,

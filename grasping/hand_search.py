@@ -133,42 +133,66 @@ def _middle_of_longest_run(valid: np.ndarray) -> int:
 
 
 @numba.njit(cache=True)
+def _table_limit(approach_z: float, closing_z: float, floor: float, offset: float, d0: float):
+    """The deepest base_u (m along the approach) at which a hand at lateral `offset` keeps its
+    lowest point on or above the table: base_u * approach_z + offset * closing_z >= floor. A hand
+    that does not go down as it deepens is limited at no depth (+inf) when it clears the table at
+    the first placement d0, else at every depth (-inf)."""
+    if approach_z < 0:
+        return (floor - offset * closing_z) / approach_z
+    return np.inf if d0 * approach_z + offset * closing_z >= floor else -np.inf
+
+
+@numba.njit(cache=True)
 def search_hands(
     points: np.ndarray,
     centres: np.ndarray,
     axes: np.ndarray,
-    half: np.ndarray,
-    reach2: float,
+    slot_start: np.ndarray,
     cos: np.ndarray,
     sin: np.ndarray,
+    table: np.ndarray,
+    half: np.ndarray,
+    reach2: float,
     limits: np.ndarray,
     edges: np.ndarray,
     finger_tab: np.ndarray,
     gap_tab: np.ndarray,
     offsets: np.ndarray,
 ) -> tuple:
-    """GPD's hand search at each sample (centres (S, 3) world m; axes (S, 3, 3): rows normal,
-    binormal, hand axis) in each orientation (cos, sin (O,) of the rotation about the hand axis).
+    """GPD's hand search for frame groups (centres (G, 3) world m: the sample of each group; axes
+    (G, 3, 3): rows normal, binormal, hand axis) in each of a group's orientations: slots
+    slot_start[g] .. slot_start[g + 1] - 1, with (cos, sin) (T,) of the rotation about the hand
+    axis.
 
     The points (N, 3) in the box `half` (3,) around a sample and in the disc rn^2 + rb^2 <= reach2
     of its (normal, binormal) plane are the ones a hand can touch. limits: [u_min, u_max, d0,
-    d0 + hand_depth, hand_depth, deepen step, number of deepen steps, half aperture] (m, along the
-    hand's approach u / binormal v). In each orientation the points with u_min <= u <= u_max are
-    binned along v at `edges` (finger_tab / gap_tab (bins, P): the finger / gap bins of each
-    placement `offsets` (P,)); each placement is classified by the smallest u in its fingers and
-    gap; the middle placement of the longest valid run is deepened and its width measured.
+    hand_depth, deepen step, number of deepen steps, half aperture, clearance, shallowest first
+    placement] (m, along the hand's approach u / binormal v from the sample). In each orientation
+    the points with u_min <= u <= u_max are binned along v at `edges` (finger_tab / gap_tab
+    (bins, P): the finger / gap bins of each placement `offsets` (P,), the fingers widened by the
+    clearance); each placement is classified by the smallest u in its fingers and gap: a point
+    closer than the clearance to the palm face, or to a finger short of its tip plus the
+    clearance, collides. The middle placement of the longest valid run is deepened and its width
+    measured between the real fingers (the half aperture).
 
-    Returns (sample, orientation, base_u, offset, width) of the feasible hands, in sample then
-    orientation order, and the tallies [palm hits, finger hits, empty closings, feasible hands].
+    table (T, 3): per slot [approach z, closing z, floor], the hand's lowest point being
+    base_u * approach z + offset * closing z above the floor when it clears the table; (0, 3): no
+    table in the search. With it a placement starts at the first placement d0 or, where the table
+    stops it sooner, at the table (no shallower than the shallowest first placement), and the
+    deepening stops at the table too.
+
+    Returns (slot, base_u, offset, width) of the feasible hands, in slot order, and the tallies
+    [palm hits, finger hits, empty closings, feasible hands, table hits].
     """
-    u_min, u_max, d0, d0_depth, depth, step, num_deepen, half_a = limits
-    n_samples, n_orient, n_bins, n_place = len(centres), len(cos), len(edges) + 1, len(offsets)
-    out_sample = np.empty(n_samples * n_orient, np.int64)
-    out_orient = np.empty(n_samples * n_orient, np.int64)
-    out_base_u = np.empty(n_samples * n_orient)
-    out_offset = np.empty(n_samples * n_orient)
-    out_width = np.empty(n_samples * n_orient)
-    tallies = np.zeros(4, np.int64)
+    u_min, u_max, d0, depth, step, num_deepen, half_a, clearance, d_shallowest = limits
+    use_table = len(table) > 0
+    n_groups, n_slots, n_bins, n_place = len(centres), len(cos), len(edges) + 1, len(offsets)
+    out_slot = np.empty(n_slots, np.int64)
+    out_base_u = np.empty(n_slots)
+    out_offset = np.empty(n_slots)
+    out_width = np.empty(n_slots)
+    tallies = np.zeros(5, np.int64)
     n_points = len(points)
     points_t = np.ascontiguousarray(points.T)
     w, rn, rb = np.empty(n_points), np.empty(n_points), np.empty(n_points)
@@ -176,15 +200,16 @@ def search_hands(
     u, v, cell = np.empty(n_points), np.empty(n_points), np.empty(n_points, np.int64)
     binmin = np.empty(n_bins)
     first_finger, first_gap = np.empty(n_place), np.empty(n_place)
+    first_depth, table_depth = np.full(n_place, d0), np.full(n_place, np.inf)
     valid = np.empty(n_place, np.bool_)
     first, window, per_m, padded = _bin_windows(edges)
     finger_start, finger_bins = _bins_per_placement(finger_tab)
     gap_start, gap_bins = _bins_per_placement(gap_tab)
     e0 = edges[0]
     n_out = 0
-    for smp in range(n_samples):
-        n_near = _reach_points(points_t, centres[smp], axes[smp], half, reach2, w, slab, rn, rb)
-        for o in range(n_orient):
+    for grp in range(n_groups):
+        n_near = _reach_points(points_t, centres[grp], axes[grp], half, reach2, w, slab, rn, rb)
+        for o in range(slot_start[grp], slot_start[grp + 1]):
             c, s = cos[o], sin[o]
             for k in range(n_near):  # without branches or scattered stores: SIMD
                 u[k] = -(c * rn[k] + s * rb[k])  # along approach = -(rotated normal)
@@ -203,23 +228,36 @@ def search_hands(
                 for k in range(gap_start[p], gap_start[p + 1]):
                     fg = min(fg, binmin[gap_bins[k]])
                 first_finger[p], first_gap[p] = ff, fg
-                # Classify at the initial depth (palm, then fingers, then empty closing).
+                d = d0
+                if use_table:
+                    table_depth[p] = _table_limit(
+                        table[o, 0], table[o, 1], table[o, 2], offsets[p], d0
+                    )
+                    d = first_depth[p] = min(d0, table_depth[p])
+                # Classify at the first depth (table, palm, then fingers, then empty closing).
                 valid[p] = False
-                if ff < d0 or fg < d0:
+                if d < d_shallowest:
+                    tallies[4] += 1
+                elif ff < d + clearance or fg < d + clearance:
                     tallies[0] += 1
-                elif ff <= d0_depth:
+                elif ff <= d + depth + clearance:
                     tallies[1] += 1
-                elif fg > d0_depth:
+                elif fg > d + depth:
                     tallies[2] += 1
                 else:
                     valid[p] = any_valid = True
             if not any_valid:
                 continue
             pick = _middle_of_longest_run(valid)
-            # Deepen in steps while the fingers stay clear and the palm stays behind the object.
-            j_finger = np.ceil((first_finger[pick] - depth - d0) / step - 1e-9) - 1
-            j_gap = np.floor((first_gap[pick] - d0) / step + 1e-9)
-            base_u = d0 + min(min(j_finger, j_gap), num_deepen) * step
+            # Deepen in steps while the fingers stay clear, the palm stays behind the object and
+            # the hand above the table.
+            d = first_depth[pick]
+            j_finger = np.ceil((first_finger[pick] - depth - clearance - d) / step - 1e-9) - 1
+            j_gap = np.floor((first_gap[pick] - clearance - d) / step + 1e-9)
+            j = min(min(j_finger, j_gap), num_deepen)
+            if use_table:
+                j = min(j, np.floor((table_depth[pick] - d) / step + 1e-9))
+            base_u = d + j * step
             offset = offsets[pick]
             # Width: extent along the binormal of the points in the closing region.
             v_lo, v_hi = np.inf, -np.inf
@@ -229,15 +267,8 @@ def search_hands(
                 inside &= abs(vv) < half_a
                 v_lo = min(v_lo, vv) if inside else v_lo
                 v_hi = max(v_hi, vv) if inside else v_hi
-            out_sample[n_out], out_orient[n_out] = smp, o
+            out_slot[n_out] = o
             out_base_u[n_out], out_offset[n_out], out_width[n_out] = base_u, offset, v_hi - v_lo
             n_out += 1
     tallies[3] = n_out
-    return (
-        out_sample[:n_out],
-        out_orient[:n_out],
-        out_base_u[:n_out],
-        out_offset[:n_out],
-        out_width[:n_out],
-        tallies,
-    )
+    return out_slot[:n_out], out_base_u[:n_out], out_offset[:n_out], out_width[:n_out], tallies

@@ -1,4 +1,5 @@
-"""Synthetic box clouds (world frame, metres) for tests, benchmarks and detector sanity checks."""
+"""Synthetic box and cylinder clouds (world frame, metres) for tests, benchmarks and detector
+sanity checks."""
 
 from __future__ import annotations
 
@@ -72,3 +73,28 @@ def partial_box_cloud(
             raise ValueError("partial_box_cloud: pass rng when noise_m > 0")
         points = points + rng.normal(scale=noise_m, size=points.shape)
     return points
+
+
+def cylinder_surface(
+    radius_m: float, height_m: float, spacing_m: float = 0.002
+) -> tuple[np.ndarray, np.ndarray]:
+    """Samples of the side and the top of an upright cylinder standing on the table z = 0 at the
+    origin, about spacing_m apart: (points_world (N, 3), outward normals (N, 3)). The whole
+    surface (a complete cloud), without the bottom that rests on the table."""
+    n_around = max(int(np.ceil(2 * np.pi * radius_m / spacing_m)), 3)
+    phi = np.arange(n_around) * 2 * np.pi / n_around
+    z = np.linspace(0.0, height_m, max(int(np.ceil(height_m / spacing_m)), 1) + 1)
+    ring = np.column_stack([np.cos(phi), np.sin(phi), np.zeros(n_around)])
+    side = np.concatenate([ring * radius_m + [0.0, 0.0, h] for h in z])
+    radii = np.arange(spacing_m, radius_m, spacing_m)
+    top = [np.array([[0.0, 0.0, height_m]])]
+    for r in radii:
+        k = max(int(np.ceil(2 * np.pi * r / spacing_m)), 3)
+        a = np.arange(k) * 2 * np.pi / k
+        top.append(np.column_stack([r * np.cos(a), r * np.sin(a), np.full(k, height_m)]))
+    top_points = np.concatenate(top)
+    points = np.concatenate([side, top_points])
+    normals = np.concatenate(
+        [np.tile(ring, (len(z), 1)), np.broadcast_to([0.0, 0.0, 1.0], top_points.shape)]
+    )
+    return points, normals

@@ -31,6 +31,6 @@ def test_runs_that_cannot_be_pooled_are_refused(tmp_path: Path, capsys) -> None:
     with pytest.raises(PoolError, match="share a seed"):
         pool_runs([SEED0, SEED0])
     with pytest.raises(PoolError, match="different methods or objects"):
-        pool_runs([SEED0, REPO / "results/completion_ablation/free36_seed1"])
+        pool_runs([SEED0, REPO / "results/completion/benchmark_free36_seed1"])
     assert main(["pool", "--runs", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "not a `bench run` folder" in capsys.readouterr().err

@@ -13,6 +13,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -32,10 +33,13 @@ DEADLY = {(0, "segv"): signal.SIGSEGV, (1, "kill"): signal.SIGKILL}
 
 
 def fake_rows_into(out_dir: Path):
-    def rows(job: Job):
+    def rows(job: Job, on_stage):
         for pose, name in job.trials():
             if (pose, name) in DEADLY:
                 os.kill(os.getpid(), DEADLY[(pose, name)])
+            on_stage("detection")
+            while (pose, name) == (1, "hang"):
+                time.sleep(1.0)
             path = out_dir / "trials" / job.object_id / str(pose) / f"{name}.txt"
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(f"{job.object_id} {pose} {name}")
@@ -116,6 +120,21 @@ def test_a_killed_actor_costs_one_trial_and_artifacts_reach_the_driver(connected
     assert all("Ray " in r["lost"] and "died" in r["lost"] for r in rows if "lost" in r)
     written = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.txt"))
     assert len(written) == 12 and (tmp_path / "trials/a/1/oracle.txt").read_text() == "a 1 oracle"
+
+
+def test_an_actor_past_the_time_limit_costs_one_trial(connected, tmp_path) -> None:
+    from benchmark.run.ray_backend import run_on_ray
+
+    jobs = [Job(o, tuple((pose, ("gpd", "hang")) for pose in range(2))) for o in "ab"]
+    rows: list[dict] = []
+    deaths = run_on_ray(
+        connected, jobs, 2, fake_rows_into, rows.append, lost, tmp_path, no_setup, 3.0
+    )
+    keys = [(r["object_id"], r["pose_index"], r["method"]) for r in rows]
+    assert len(keys) == len(set(keys)) == 8 and deaths == 2
+    errors = {k: r["lost"] for k, r in zip(keys, rows, strict=True) if "lost" in r}
+    assert set(errors) == {("a", 1, "hang"), ("b", 1, "hang")}
+    assert errors[("a", 1, "hang")].startswith("timed out after 3 s in detection: its worker")
 
 
 def _stable(frame: pd.DataFrame) -> pd.DataFrame:

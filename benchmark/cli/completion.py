@@ -16,6 +16,7 @@ from pathlib import Path
 
 from assets.errors import UserError
 from assets.paths import DataPaths
+from benchmark.results.run_json import command_as_typed
 
 
 class CompletionInputError(UserError, ValueError):
@@ -41,9 +42,7 @@ positive_int = int_at_least(1)
 def command_line(argv: Sequence[str] | None = None) -> str:
     """This process's command line as it can be rerun (`python scripts/x.py ...` or `bench ...`),
     for the headers of the files a step writes."""
-    args = list(sys.argv if argv is None else argv)
-    head = ["python", args[0]] if args[0].endswith(".py") else [Path(args[0]).name]
-    return shlex.join(head + args[1:])
+    return shlex.join(command_as_typed(sys.argv if argv is None else argv))
 
 
 def require_dataset(folder: Path, what: str) -> None:

@@ -10,7 +10,12 @@ from pathlib import Path
 from assets.paths import DataPaths
 from benchmark.cli.flags import Subparsers, add_data_flags
 from benchmark.methods.names import BUILTIN_METHODS, DEFAULT_METHODS, ORACLE_PATTERN
-from benchmark.run.options import BACKENDS, VIDEO_CHOICES, default_workers
+from benchmark.run.options import (
+    BACKENDS,
+    DEFAULT_TRIAL_TIMEOUT_S,
+    VIDEO_CHOICES,
+    default_workers,
+)
 
 
 def add_run(sub: Subparsers) -> None:
@@ -83,6 +88,15 @@ def add_run(sub: Subparsers) -> None:
         help="run again exactly the trials whose rows are `error` (a killed worker, a lost node) "
         "and replace their rows; every other finished trial is kept",
     )
+    run.add_argument(
+        "--trial-timeout",
+        type=float,
+        default=DEFAULT_TRIAL_TIMEOUT_S,
+        metavar="SECONDS",
+        help=f"a trial that takes longer becomes an error row naming its stage; its worker is "
+        f"killed and replaced and the run goes on (default {DEFAULT_TRIAL_TIMEOUT_S:g}; 0: no "
+        "limit; not enforced with --workers 0)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     add_data_flags(run)
     run.set_defaults(func=_cmd_run)
@@ -126,6 +140,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             save_artifacts=args.save_artifacts,
             videos=args.videos,
             retry_errors=args.retry_errors,
+            trial_timeout_s=args.trial_timeout,
         )
         outcome = run_benchmark(args.out, config, progress=not args.quiet, argv=sys.argv)
     except RunInterrupted as exc:

@@ -56,7 +56,8 @@ SUCCESS_CRITERION = (
     "move), `pushed` (the object moved more than 2 cm before the fingers started closing), "
     "`missed` (after closing, the object is not squeezed by a pad of each finger: a pad contact "
     "with its normal within 45 deg of the closing axis), `slipped` "
-    "(held after closing, lost during lift or hold)."
+    "(held after closing, lost during lift or hold). Lift and hold end early once the object "
+    "has touched no robot geom for 0.1 s: it has left the hand, so the trial has failed."
 )
 
 # Warnings that mean the integrator produced garbage; MuJoCo resets the state after them.
@@ -95,6 +96,13 @@ class ExecutionConfig:
     max_dof_speed: float = 100.0
     # Try at most this many grasps of a ranked list (None: all; the paper keeps GPD's top 5).
     max_candidates: int | None = None
+    # MuJoCo's sleeping during the execution: a body at rest (the settled object before the hand
+    # reaches it) costs no collision or solver work until something awake touches it.
+    sleep: bool = True
+    # Lift and hold end once the object has touched no robot geom for this long (s): it is
+    # falling or back on the table, so the trial has failed and its reason is already known
+    # (`pushed`, `missed` or `slipped`); lift_height_m is then the rise at that moment. 0: never.
+    release_s: float = 0.1
 
 
 @dataclass
@@ -105,6 +113,8 @@ class ExecutionResult:
     lift_height_m: rise of the object's centre of mass from the start to the end (m).
     displacement_before_close_m: how far the centre of mass moved before the fingers closed (m).
     touches_left_pad / touches_right_pad: object-pad contacts at the end of the hold.
+    released_at_s: the simulated time at which lift or hold ended early because the object had
+        left the hand (ExecutionConfig.release_s); None when they ran their full length.
     timings_s: wall time (s) of ik (feasibility of all candidates tried), approach (observation
         pose -> pre-grasp -> grasp), close, lift, hold and total.
     frames: RGB images (H, W, 3) uint8 at the phase ends, when asked for.
@@ -123,6 +133,7 @@ class ExecutionResult:
     detail: str = ""
     grasp: Grasp | None = None
     flipped: bool = False
+    released_at_s: float | None = None
     frames: list[np.ndarray] | None = None
     frame_labels: list[str] = field(default_factory=list)
 
@@ -224,6 +235,9 @@ class GraspExecutor:
         self._left = {model.geom(n).id for n in LEFT_PADS}
         self._right = {model.geom(n).id for n in RIGHT_PADS}
         self._object_geoms = set(scene.object_geom_ids.tolist())
+        body = model.geom_bodyid
+        self._is_object_geom = body == scene.object_body_id
+        self._is_robot_geom = (body != 0) & ~self._is_object_geom  # world: the table and floor
         self._nstep = max(1, round(self.config.control_period_s / model.opt.timestep))
 
     # --- state checks --------------------------------------------------------------------------
@@ -248,6 +262,17 @@ class GraspExecutor:
             left |= bool(pair & self._left)
             right |= bool(pair & self._right)
         return left, right
+
+    def _touches_robot(self) -> bool:
+        """Does the object touch any robot geom right now."""
+        data = self.scene.data
+        pairs = data.contact.geom[: data.ncon]
+        return bool(
+            np.any(
+                (self._is_object_geom[pairs[:, 0]] & self._is_robot_geom[pairs[:, 1]])
+                | (self._is_object_geom[pairs[:, 1]] & self._is_robot_geom[pairs[:, 0]])
+            )
+        )
 
     def _bad_state_warnings(self) -> np.ndarray:
         """How often each of _BAD_STATE_WARNINGS has fired so far (counts)."""
@@ -285,11 +310,16 @@ class GraspExecutor:
         duration_s: float,
         warnings_before: np.ndarray,
         tick: Callable[[mujoco.MjData], None] | None = None,
-    ) -> None:
+        until_released: bool = False,
+    ) -> bool:
         """Step physics for `duration_s`, updating arm targets from path(t / duration) if given;
-        tick(data) after each control period (a Recorder's)."""
+        tick(data) after each control period (a Recorder's). With until_released, stop early
+        once the object has touched no robot geom for config.release_s; returns whether it did."""
         model, data = self.scene.model, self.scene.data
-        ticks = max(1, math.ceil(duration_s / (self._nstep * model.opt.timestep)))
+        period = self._nstep * model.opt.timestep
+        ticks = max(1, math.ceil(duration_s / period))
+        release_ticks = math.ceil(self.config.release_s / period) if until_released else 0
+        apart = 0  # control periods in a row without object-robot contact
         for k in range(1, ticks + 1):
             if path is not None:
                 data.ctrl[self._arm_act] = path(k / ticks)
@@ -297,6 +327,11 @@ class GraspExecutor:
             self._check_stable(warnings_before)
             if tick is not None:
                 tick(data)
+            if release_ticks:
+                apart = 0 if self._touches_robot() else apart + 1
+                if apart >= release_ticks:
+                    return True
+        return False
 
     def _segment_time(
         self, waypoints: np.ndarray, cartesian_length_m: float, speed: float
@@ -353,10 +388,16 @@ class GraspExecutor:
             grasp=plan.grasp,
             flipped=plan.flipped,
         )
+        model = self.scene.model
+        flags = model.opt.enableflags
+        if self.config.sleep:
+            model.opt.enableflags = flags | mujoco.mjtEnableBit.mjENBL_SLEEP
         try:
             self._execute_plan(plan, result, recorder)
         except _Unstable as exc:
             result.success, result.reason, result.detail = False, "unstable", str(exc)
+        finally:
+            model.opt.enableflags = flags  # settling and observing never sleep
         timings["total"] = time.perf_counter() - t_start
         if isinstance(recorder, FrameRecorder):
             result.frames, result.frame_labels = recorder.frames, recorder.labels
@@ -398,19 +439,22 @@ class GraspExecutor:
         closed_left, closed_right = self.pad_contacts(cfg.pinch_angle_deg)
 
         t0 = time.perf_counter()
-        self._run(
+        released = self._run(
             _waypoint_path(plan.lift_q),
             self._segment_time(plan.lift_q, ik_cfg.lift_height_m, cfg.lift_speed_m_s),
             warnings0,
             tick,
+            until_released=True,
         )
         snap("lifted")
         timings["lift"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        self._run(None, cfg.hold_s, warnings0, tick)
+        if not released:
+            released = self._run(None, cfg.hold_s, warnings0, tick, until_released=True)
         snap("held")
         timings["hold"] = time.perf_counter() - t0
+        result.released_at_s = float(data.time) if released else None
 
         result.lift_height_m = float(self._object_com()[2] - com0[2])
         result.touches_left_pad, result.touches_right_pad = self.pad_contacts()

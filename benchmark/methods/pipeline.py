@@ -50,12 +50,22 @@ class MethodDetection:
     no_grasp_reason: str = ""
 
 
+def _nothing(stage: str) -> None:
+    pass
+
+
 def complete_and_detect(
-    method: Method, detector: Detector, partial_world: np.ndarray, context: CompletionContext
+    method: Method,
+    detector: Detector,
+    partial_world: np.ndarray,
+    context: CompletionContext,
+    on_stage: Callable[[str], None] = _nothing,
 ) -> MethodDetection:
     """`method`'s completion (if any) of partial_world (N, 3, world, m) under `context`, then
     `detector` (method.detector_factory()'s) on the result: the stages of a trial before
-    execution, for `bench run` and `bench detect` alike."""
+    execution, for `bench run` and `bench detect` alike. on_stage("completion") and
+    on_stage("detection") as each begins (a run's time limit names the stage)."""
+    on_stage("completion")
     t0 = time.perf_counter()
     points, predicted, seen = partial_world, None, None
     if method.completer_factory is not None:
@@ -63,6 +73,7 @@ def complete_and_detect(
         points, predicted = completion.merged_world, completion.predicted_world
         seen = np.arange(len(points)) >= len(predicted)  # merged = predicted + observed
     t1 = time.perf_counter()
+    on_stage("detection")
     camera = context.camera_pos_world
     diagnostics, timings = None, {}
     if isinstance(detector, SeenAwareDetector):

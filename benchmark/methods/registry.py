@@ -13,7 +13,8 @@ when the shipped classifier weights grasping.classifier.DEFAULT_WEIGHTS exist, e
 - `gpd+oracle@Xmm` (any X, e.g. `gpd+oracle@3mm`): the oracle's points with Gaussian noise of
   sigma X mm per axis, the yardstick of how much completion error GPD tolerates;
 - `gpd+oracle-hulls`: the oracle on the union of the collision hulls instead (what the physics
-  touches, up to 27 mm from the visual mesh, with faces buried inside other hulls);
+  touches: within 2.9 mm (p99, both ways) of the visual mesh on the ten benchmark objects,
+  assets/ycb/BUILD_REPORT.md; faces buried inside other hulls);
 - `gpd+mirror`: the geometric baseline (completion.mirror.MirrorCompleter);
 - `+aware` (`gpd+completion+aware`, `gpd+oracle+aware`, also after `@Xmm`): the same cloud, but
   the detector is told which points the camera saw (grasping.detector.detect's `seen`): the
@@ -155,9 +156,10 @@ def classifier_weights() -> Path | None:
     return DEFAULT_WEIGHTS if DEFAULT_WEIGHTS.is_file() else None
 
 
-# GPD set up for this arm on this table, with GPD's own means (README "The detector"): approaches
-# within 55 deg of forward-and-down from the robot base (the far side and from below are out of the
-# Gen3's reach), the 2F-85 body and the wrist above the table, and five grasps 2 cm or 30 deg apart.
+# GPD set up for this arm on this table, with GPD's own means (docs/benchmark-design.md, "Grasp
+# detection"): approaches within 55 deg of forward-and-down from the robot base (the far side and
+# from below are out of the Gen3's reach), the 2F-85 body and the wrist above the table, and five
+# grasps 2 cm or 30 deg apart.
 # Chosen on eight objects outside the benchmark at seed 7 among 0 / 55 / 70 / 85 deg, with and
 # without the body rule and the separation (scripts/experiments/detector_tuning.py,
 # results/detector_tuning/tuning.md), then frozen before the benchmark tables were run.

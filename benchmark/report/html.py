@@ -42,10 +42,14 @@ class PairedTest(Protocol):
     """What the page reads of a benchmark.report.tables.PairedTest (report.tables imports this
     module, so this one names the fields instead of importing the class)."""
 
-    method: str
-    only_baseline: int
-    only_method: int
-    p_value: float
+    @property
+    def method(self) -> str: ...
+    @property
+    def only_baseline(self) -> int: ...
+    @property
+    def only_method(self) -> int: ...
+    @property
+    def p_value(self) -> float: ...
 
 
 def _artifact_files(runs: Mapping[int, Path], out_dir: Path) -> dict[str, list[str]]:
@@ -126,7 +130,7 @@ def _grid_html(summary: pd.DataFrame, methods: Sequence[str]) -> str:
         for method in methods:
             r = cells.loc[(label, method)]
             n, k = int(r["n"]), int(r["successes"])
-            rate = k / n if n else None
+            rate = k / max(n, 1)
             colour = f"hsl({120 * rate:.0f},65%,{78 - 18 * rate:.0f}%)" if n else "#ddd"
             text = f"{100 * rate:.0f}%" if n else "n/a"
             errors = f" +{int(r['errors'])} err" if int(r["errors"]) else ""

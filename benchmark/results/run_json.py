@@ -4,9 +4,11 @@ arguments a resume reuses), and the rules that decide whether new trials may joi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import platform
 import sys
+from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -20,6 +22,21 @@ def read_run_json(out_dir: Path) -> dict[str, Any]:
     """The run.json of out_dir ({} when there is none yet)."""
     path = Path(out_dir) / RUN_JSON
     return json.loads(path.read_text()) if path.exists() else {}
+
+
+def command_as_typed(argv: Sequence[str]) -> list[str]:
+    """argv as one would type it again, with no path of this machine in the program's place: an
+    installed program by its name (`bench`, not the venv's absolute path), a script as `python
+    <its path relative to the current folder>`. The arguments stay as given."""
+    if not argv:
+        return []
+    head, *rest = argv
+    if not head.endswith(".py"):
+        return [Path(head).name, *rest]
+    script = Path(head)
+    with contextlib.suppress(ValueError):
+        script = script.resolve().relative_to(Path.cwd().resolve())
+    return ["python", str(script), *rest]
 
 
 def versions() -> dict[str, str]:
@@ -40,7 +57,8 @@ def version_changes(before: dict[str, str]) -> list[str]:
 
 def warn_other_versions(out_dir: Path, before: dict[str, str]) -> None:
     """Tell the user when a resumed folder was made with other package versions: outcomes depend
-    on them (a mujoco minor release flips ~1% of the trials), so the table would mix two."""
+    on them (mujoco 4.2.0 instead of 4.1.0 changed 12 of the default table's 200 outcomes), so the
+    table would mix two."""
     changed = version_changes(before)
     if changed:
         print(

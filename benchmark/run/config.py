@@ -10,7 +10,7 @@ from benchmark.execution.executor import ExecutionConfig
 from benchmark.methods.names import DEFAULT_METHODS
 from benchmark.methods.registry import detector_config
 from benchmark.results.run_folder import RunError
-from benchmark.run.options import BACKENDS, VIDEO_CHOICES, VideoChoice
+from benchmark.run.options import BACKENDS, DEFAULT_TRIAL_TIMEOUT_S, VIDEO_CHOICES, VideoChoice
 from benchmark.sim.seeding import check_benchmark_seed
 from benchmark.sim.world import WorldConfig
 from grasping.detector import DetectorConfig
@@ -27,7 +27,9 @@ class RunConfig:
     of the cluster at ray_address, a new local one when None). videos: "all" / "failures" films
     those trials into their artifact folders (needs save_artifacts; changes no outcome, so it is
     not part of the fingerprint). retry_errors: the trials whose rows are `error` are run again
-    and their rows replaced (every other finished trial is kept)."""
+    and their rows replaced (every other finished trial is kept). trial_timeout_s: a trial that
+    takes longer (s) becomes an `error` row and its worker is killed and replaced (0: no limit;
+    not enforced with workers 0, where nothing could kill the trial but the run itself)."""
 
     objects: str = "all"
     trials: int = 10
@@ -43,6 +45,7 @@ class RunConfig:
     ray_address: str | None = None
     videos: VideoChoice | None = None
     retry_errors: bool = False
+    trial_timeout_s: float = DEFAULT_TRIAL_TIMEOUT_S
 
     def __post_init__(self) -> None:
         if self.videos is not None and self.videos not in VIDEO_CHOICES:
@@ -61,6 +64,10 @@ class RunConfig:
             raise RunError(f"--trials must be at least 1, got {self.trials}")
         if self.workers < 0:
             raise RunError(f"--workers must be 0 (in this process) or more, got {self.workers}")
+        if not self.trial_timeout_s >= 0:  # NaN too
+            raise RunError(
+                f"--trial-timeout must be seconds >= 0 (0: no limit), got {self.trial_timeout_s}"
+            )
         if not self.methods:
             raise RunError("no methods given: e.g. --methods gpd,gpd+completion")
         try:

@@ -2,8 +2,10 @@
 
 The parent hands a worker one job at a time; the worker sends each trial's row as soon as that
 trial finishes, as a pipe write with no feeder thread, so a row sent before a crash is never lost,
-and a worker's death is end-of-file on its pipe after its last row. What a death costs is decided
-by benchmark.run.scheduling.
+and a worker's death is end-of-file on its pipe after its last row. A worker also reports each
+stage of its trial as it begins; one whose trial runs past `trial_timeout_s` is killed (SIGKILL:
+a hung native library may ignore anything gentler) and replaced. What a death or a timeout costs
+is decided by benchmark.run.scheduling.
 """
 
 from __future__ import annotations
@@ -17,7 +19,15 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from benchmark.run.scheduling import Assignment, Job, JobRows, LostRow, Row, Scheduler
+from benchmark.run.scheduling import (
+    Assignment,
+    Job,
+    JobRows,
+    LostRow,
+    Row,
+    Scheduler,
+    poll_interval_s,
+)
 
 
 def _worker_main(conn: Connection, job_rows: JobRows, setup: Callable[[], None]) -> None:
@@ -26,8 +36,12 @@ def _worker_main(conn: Connection, job_rows: JobRows, setup: Callable[[], None])
     try:
         setup()
         conn.send(("ready", None))
+
+        def on_stage(stage: str) -> None:
+            conn.send(("stage", stage))
+
         while (job := conn.recv()) is not None:
-            for row in job_rows(job):
+            for row in job_rows(job, on_stage):
                 conn.send(("row", row))
             conn.send(("idle", None))
     except BaseException:  # the parent records it against the running trial
@@ -66,10 +80,12 @@ def run_in_workers(
     emit: Callable[[Row], None],
     lost_row: LostRow,
     setup: Callable[[], None] = _nothing,
+    trial_timeout_s: float = 0.0,
 ) -> int:
     """Run `jobs` in `workers` spawned processes (job_rows and setup must be picklable: module
     functions or functools.partial of them); `emit` gets every row, in the parent, including
-    `lost_row(job, pose, method, message)` for a trial whose worker died. Returns the deaths."""
+    `lost_row(job, pose, method, message)` for a trial whose worker died or ran longer than
+    trial_timeout_s (0: no limit). Returns the deaths (timeouts included)."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, "1")  # inherited by the spawned workers
     ctx = mp.get_context("spawn")
@@ -93,12 +109,22 @@ def run_in_workers(
             why += ": " + worker.crash.strip().splitlines()[-1]
         book.lost(worker, why)
 
+    def kill(worker: _Worker, limit_s: float) -> None:
+        worker.process.kill()
+        worker.process.join()
+        worker.conn.close()
+        pool.remove(worker)
+        book.timed_out(worker, limit_s)
+
+    poll_s = poll_interval_s(trial_timeout_s)
     try:
         while book.unfinished(pool):
+            for worker in book.overdue(pool, trial_timeout_s):
+                kill(worker, trial_timeout_s)
             for _ in range(book.to_start(pool, size)):
                 start()
             by_conn = {w.conn: w for w in pool}
-            for conn in wait(list(by_conn), timeout=1.0):
+            for conn in wait(list(by_conn), timeout=poll_s):
                 worker = by_conn[conn]
                 try:
                     kind, payload = conn.recv()
@@ -109,6 +135,8 @@ def run_in_workers(
                     conn.send(book.ready(worker))
                 elif kind == "row":
                     book.row(worker, payload)
+                elif kind == "stage":
+                    worker.stage = payload
                 elif kind == "idle":
                     conn.send(book.give(worker))  # None: stop
                 else:  # "crash": the traceback; the exit follows

@@ -6,14 +6,16 @@ trial's row, the artifact files that trial wrote, so a cluster needs no shared f
 per row: `begin(job)` returns the job's first row, `next_row()` each further one, None at the end.
 A dead actor (a segfaulting trial, a killed process, a lost node) surfaces as a Ray error on the
 call that was running, and benchmark.run.scheduling decides what it costs, exactly as for the local
-processes (benchmark.run.local_workers). Every node needs the package, the same YCB / Menagerie
-folders (YCB_ROOT, MENAGERIE_ROOT) and MUJOCO_GL in the environment of its `ray start`, and the
-build cache at the same path: the driver builds every object once and the actors get the built
-objects.
+processes (benchmark.run.local_workers); an actor whose trial runs past the time limit is asked for
+killed, with the stage it last posted to the run's StageBoard actor. Every node needs
+the package, the same YCB / Menagerie folders (YCB_ROOT, MENAGERIE_ROOT) and MUJOCO_GL in the
+environment of its `ray start`, and the build cache at the same path: the driver builds every
+object once and the actors get the built objects.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import shutil
@@ -25,22 +27,54 @@ from pathlib import Path
 from typing import Any
 
 from assets.errors import UserError
-from benchmark.run.scheduling import Assignment, Job, JobRows, LostRow, Row, Scheduler
+from benchmark.run.scheduling import (
+    Assignment,
+    Job,
+    JobRows,
+    LostRow,
+    Row,
+    Scheduler,
+    poll_interval_s,
+)
 
 INSTALL_HINT = "the Ray backend needs Ray: pip install 'sim3dsgrasp[ray]'"
 # A row and the artifact files (path relative to the run folder -> bytes) its trial wrote.
 RowWithFiles = tuple[Row, dict[str, bytes]]
+# How long the driver waits for the StageBoard's answer about a timed-out actor (s).
+BOARD_TIMEOUT_S = 5.0
 
 
 class RayUnavailableError(UserError, RuntimeError):
     """Ray is not installed, or the cluster at --address cannot be reached."""
 
 
-class TrialActor:
-    """One Ray actor: a worker that runs jobs into its own temporary artifact folder."""
+class StageBoard:
+    """One small Ray actor per run: each TrialActor posts the stage of its trial here, so the
+    driver can say where a trial hung after the actor stopped answering."""
 
-    def __init__(self, make_job_rows: Callable[[Path], JobRows], setup: Callable[[], None]):
+    def __init__(self) -> None:
+        self._stages: dict[int, str] = {}
+
+    def enter(self, actor_key: int, stage: str) -> None:
+        self._stages[actor_key] = stage
+
+    def stage(self, actor_key: int) -> str:
+        return self._stages.get(actor_key, "")
+
+
+class TrialActor:
+    """One Ray actor: a worker that runs jobs into its own temporary artifact folder, posting
+    each trial stage to `board` (a StageBoard handle) under `key`."""
+
+    def __init__(
+        self,
+        make_job_rows: Callable[[Path], JobRows],
+        setup: Callable[[], None],
+        board: Any,
+        key: int,
+    ):
         setup()
+        self._board, self._key = board, key
         self._dir = Path(tempfile.mkdtemp(prefix="sim3dsgrasp-ray-"))
         self._job_rows = make_job_rows(self._dir)
         self._rows: Iterator[Row] = iter(())
@@ -49,8 +83,11 @@ class TrialActor:
         return os.getpid()
 
     def begin(self, job: Job) -> RowWithFiles | None:
-        self._rows = iter(self._job_rows(job))
+        self._rows = iter(self._job_rows(job, self._enter))
         return self.next_row()
+
+    def _enter(self, stage: str) -> None:
+        self._board.enter.remote(self._key, stage)  # in order, after the actor's earlier posts
 
     def next_row(self) -> RowWithFiles | None:
         row = next(self._rows, None)
@@ -72,6 +109,7 @@ class TrialActor:
 class _Actor(Assignment):
     handle: Any = None
     call: Any = None  # the ObjectRef of the call in flight
+    key: int = 0  # its StageBoard key
 
 
 def _import_ray() -> Any:
@@ -123,17 +161,23 @@ def run_on_ray(
     lost_row: LostRow,
     out_dir: Path | None,
     setup: Callable[[], None],
+    trial_timeout_s: float = 0.0,
 ) -> int:
     """Run `jobs` on `actors` Ray actors; `emit` gets every row in this process and the artifact
-    files are written under out_dir (None: dropped). Returns the number of actors that died."""
+    files are written under out_dir (None: dropped). An actor whose trial runs longer than
+    trial_timeout_s (0: no limit) is killed and its trial recorded as `error`. Returns the number
+    of actors that died or were killed."""
     remote = ray.remote(num_cpus=1, max_restarts=0)(TrialActor)
+    board = ray.remote(num_cpus=0)(StageBoard).remote()
+    keys = itertools.count()
     book = Scheduler(jobs, emit, lost_row)
     size = min(actors, len(jobs))
     pool: list[_Actor] = []
 
     def start() -> None:
-        handle = remote.remote(make_job_rows, setup)
-        pool.append(_Actor(handle=handle, call=handle.ready.remote()))
+        key = next(keys)
+        handle = remote.remote(make_job_rows, setup, board, key)
+        pool.append(_Actor(handle=handle, call=handle.ready.remote(), key=key))
 
     def stop(actor: _Actor) -> None:
         pool.remove(actor)
@@ -146,11 +190,22 @@ def run_on_ray(
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(data)
 
+    def stage_of(actor: _Actor) -> str:
+        try:
+            return str(ray.get(board.stage.remote(actor.key), timeout=BOARD_TIMEOUT_S))
+        except ray.exceptions.RayError:  # GetTimeoutError too
+            return ""  # the message then gives no stage
+
+    poll_s = poll_interval_s(trial_timeout_s)
     try:
         while book.unfinished(pool):
+            for actor in book.overdue(pool, trial_timeout_s):
+                actor.stage = stage_of(actor)
+                stop(actor)
+                book.timed_out(actor, trial_timeout_s)
             for _ in range(book.to_start(pool, size)):
                 start()
-            done, _ = ray.wait([a.call for a in pool], num_returns=1, timeout=1.0)
+            done, _ = ray.wait([a.call for a in pool], num_returns=1, timeout=poll_s)
             for ref in done:
                 actor = next(a for a in pool if a.call == ref)
                 try:
@@ -173,4 +228,5 @@ def run_on_ray(
     finally:
         for actor in list(pool):
             stop(actor)
+        ray.kill(board)
     return book.deaths

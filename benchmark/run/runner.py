@@ -44,6 +44,7 @@ from benchmark.results.files import write_json
 from benchmark.results.run_folder import RUN_JSON, TRIALS_CSV, RunError
 from benchmark.results.run_json import (
     check_compatible,
+    command_as_typed,
     read_run_json,
     versions,
     warn_other_versions,
@@ -58,7 +59,7 @@ from benchmark.results.trials import (
 )
 from benchmark.run.config import RunConfig
 from benchmark.run.local_workers import run_in_workers
-from benchmark.run.scheduling import Job
+from benchmark.run.scheduling import Job, JobRows, StageHook, no_stage
 from benchmark.run.trial import TrialRunner
 from benchmark.sim.objects import resolve_objects
 
@@ -133,12 +134,18 @@ def plan_jobs(
 
 
 def _job_rows(
-    job: Job, config: RunConfig, built: dict[str, BuiltObject], out_dir: Path
+    job: Job,
+    on_stage: StageHook,
+    *,
+    config: RunConfig,
+    built: dict[str, BuiltObject],
+    out_dir: Path,
 ) -> Iterator[TrialRow]:
-    """Run one job on its object (built up front by run_benchmark); a World that cannot be made
-    turns into `error` rows of all its trials."""
+    """Run one job on its object (built up front by run_benchmark), telling on_stage each trial
+    stage as it begins; a World that cannot be made turns into `error` rows of all its trials."""
     names = list(dict.fromkeys(n for _, ms in job.poses for n in ms))
     specs = {method_name(s): s for s in config.methods}
+    on_stage("setup")
     try:
         methods = [resolve_method(specs[n], config.detector) for n in names]
         artifacts = out_dir if config.save_artifacts else None
@@ -149,6 +156,7 @@ def _job_rows(
             artifacts,
             videos=config.videos,
             execution=config.execution,
+            on_stage=on_stage,
         )
     except Exception as exc:  # recorded per trial, the run goes on
         message = f"{type(exc).__name__}: {exc}"
@@ -188,16 +196,14 @@ def limit_threads() -> None:
 Emit = Callable[[TrialRow], None]
 
 
-def _run_in_process(
-    jobs: list[Job], job_rows: Callable[[Job], Iterator[TrialRow]], emit: Emit
-) -> int:
+def _run_in_process(jobs: list[Job], job_rows: JobRows, emit: Emit) -> int:
     import torch
 
     threads = torch.get_num_threads()
     limit_threads()
     try:
         for job in jobs:
-            for row in job_rows(job):
+            for row in job_rows(job, no_stage):
                 emit(row)
     finally:
         torch.set_num_threads(threads)
@@ -225,16 +231,30 @@ def _dispatch(
         artifacts = out_dir if config.save_artifacts else None
         rows_into = functools.partial(_job_rows_into, config=config, built=built)
         return run_on_ray(
-            ray, jobs, workers, rows_into, emit, lost_row, artifacts, setup=limit_threads
+            ray,
+            jobs,
+            workers,
+            rows_into,
+            emit,
+            lost_row,
+            artifacts,
+            setup=limit_threads,
+            trial_timeout_s=config.trial_timeout_s,
         )
     if config.workers == 0:
         return _run_in_process(jobs, job_rows, emit)
-    return run_in_workers(jobs, config.workers, job_rows, emit, lost_row, setup=limit_threads)
+    return run_in_workers(
+        jobs,
+        config.workers,
+        job_rows,
+        emit,
+        lost_row,
+        setup=limit_threads,
+        trial_timeout_s=config.trial_timeout_s,
+    )
 
 
-def _job_rows_into(
-    out_dir: Path, config: RunConfig, built: dict[str, BuiltObject]
-) -> Callable[[Job], Iterator[TrialRow]]:
+def _job_rows_into(out_dir: Path, config: RunConfig, built: dict[str, BuiltObject]) -> JobRows:
     """The job runner that writes its trials' artifacts into out_dir (this run's folder; a Ray
     actor passes its own temporary one)."""
     return functools.partial(_job_rows, config=config, built=built, out_dir=out_dir)
@@ -328,7 +348,7 @@ class _Run:
             for m in self.names
         }
         self.meta: dict[str, Any] = {
-            "command": list(sys.argv if argv is None else argv),
+            "command": command_as_typed(sys.argv if argv is None else argv),
             "objects": [{"id": s.id, "label": _label(s)} for s in specs],
             "trials_per_object": config.trials,
             "methods": [
@@ -336,6 +356,7 @@ class _Run:
                 for spec, m in zip(config.methods, methods, strict=True)
             ],
             "backend": config.backend,
+            "trial_timeout_s": config.trial_timeout_s,
             "seed": config.seed,
             "fingerprint": self.fingerprint,
             # The sha256 of each method's files (the key keeps its first spelling: committed run
@@ -419,11 +440,24 @@ class _Run:
     def _report(
         self, t_start: float, workers: int, written: int, crashed: int, n_todo: int
     ) -> RunOutcome:
-        """Reports of this run's trials (others in the folder aside), and run.json's last word."""
+        """Reports of every trial the folder holds (this invocation's objects and methods first,
+        then the others, so rerunning part of a table never hides the rest), and run.json's last
+        word."""
         trials = read_trials(self.trials_csv)
         keys = trials[["object_id", "pose_index", "seed", "method"]].itertuples(index=False)
-        trials = trials[[tuple(k) in self.wanted for k in keys]]
-        missing = len(self.wanted) - len(trials)
+        missing = len(self.wanted) - sum(tuple(k) in self.wanted for k in keys)
+        names = list(dict.fromkeys([*self.names, *trials["method"]]))
+        labels = {s.id: _label(s) for s in self.specs}
+        others = [o for o in dict.fromkeys(trials["object_id"]) if o not in labels]
+        if others:
+            from assets.errors import UserError
+            from assets.ycb.catalog import load_catalog
+
+            try:
+                catalog = load_catalog(self.config.paths.ycb_root, self.config.paths.objects_dir)
+                labels.update({o: _label(catalog.resolve(o)) for o in others})
+            except UserError:  # the meshes moved since: the id is the label
+                labels.update({o: o for o in others})
         summary = None
         wall = time.perf_counter() - t_start
         # Worker-seconds of every invocation into this folder: the denominator of timing.md's
@@ -434,9 +468,8 @@ class _Run:
             from benchmark.report.timing import write_timing
 
             # timing.md first: report.html shows it.
-            write_timing(self.out_dir, trials, self.names, wall, worker_s, workers)
-            labels = [(s.id, _label(s)) for s in self.specs]
-            summary = write_report(self.out_dir, trials, self.names, labels)
+            write_timing(self.out_dir, trials, names, wall, worker_s, workers)
+            summary = write_report(self.out_dir, trials, names, list(labels.items()))
         self.meta.update(status="complete" if missing == 0 else "incomplete", wall_s=wall)
         self.meta.update(worker_s=worker_s, workers_crashed=crashed)
         write_json(self.out_dir / RUN_JSON, self.meta)

@@ -6,7 +6,9 @@ outside, the OOM killer, a lost cluster node) the trial it was running is the fi
 without a row: that trial gets an `error` row saying why, the rest of the job goes back to the
 front of the queue for another worker, and every death costs exactly one trial, so a run always
 finishes. A worker that dies before it is ready (its imports failed) is no trial's fault: its job
-is requeued, and the run stops after `STARTUP_FAILURES` such deaths in a row.
+is requeued, and the run stops after `STARTUP_FAILURES` such deaths in a row. A trial that runs
+past the run's time limit (a hung plug-in, a deadlocked native library) is handled the same way: the
+backend kills its worker and the trial gets an `error` row saying so (`Scheduler.timed_out`).
 
 Backends (benchmark.run.local_workers: local processes; benchmark.run.ray_backend: a Ray cluster)
 move jobs and rows; this module decides what each event means.
@@ -15,6 +17,7 @@ move jobs and rows; this module decides what each event means.
 from __future__ import annotations
 
 import collections
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
@@ -50,7 +53,19 @@ def job_of(object_id: str, trials: list[tuple[int, str]]) -> Job:
     return Job(object_id, tuple((pose, tuple(names)) for pose, names in poses.items()))
 
 
-JobRows = Callable[[Job], Iterator[Row]]
+# The stages of a trial, in the order they run, as a worker reports them (StageHook) so that a
+# trial past the time limit says where it hung. "setup" is the World of the job's object, made
+# before its first trial.
+TRIAL_STAGES = ("setup", "perception", "completion", "detection", "execution")
+StageHook = Callable[[str], None]
+
+
+def no_stage(stage: str) -> None:
+    """The stage hook where nothing watches the stages (a run in its own process: no limit)."""
+
+
+# (job, the worker's stage hook) -> the job's rows, one per trial, in job order.
+JobRows = Callable[[Job, StageHook], Iterator[Row]]
 # (job, pose, method, message) -> the `error` row of a trial whose worker died.
 LostRow = Callable[[Job, int, str, str], Row]
 
@@ -62,6 +77,25 @@ class Assignment:
     ready: bool = False
     job: Job | None = None
     pending: list[tuple[int, str]] = field(default_factory=list)
+    # When the running trial began (time.monotonic(): the job's start or the previous row), and
+    # the stage its worker last reported.
+    trial_started: float = 0.0
+    stage: str = ""
+
+
+def poll_interval_s(limit_s: float) -> float:
+    """How often a backend looks for overdue trials (s): a tenth of the limit, at most 1 s (rows
+    wake it at once)."""
+    return min(1.0, limit_s / 10) if limit_s else 1.0
+
+
+def timeout_message(limit_s: float, stage: str) -> str:
+    """The `error` message of a trial that ran past the time limit in `stage` ('' = unknown)."""
+    where = f" in {stage}" if stage else ""
+    return (
+        f"timed out after {limit_s:g} s{where}: its worker was killed and replaced, the run went "
+        "on (bench run --trial-timeout)"
+    )
 
 
 class Scheduler:
@@ -89,13 +123,28 @@ class Scheduler:
         """The next job for an idle worker (None: none left, the worker should stop)."""
         worker.job = self.todo.popleft() if self.todo else None
         worker.pending = worker.job.trials() if worker.job else []
+        worker.trial_started, worker.stage = time.monotonic(), ""
         return worker.job
 
     def row(self, worker: Assignment, row: Row) -> None:
         key = (row.pose_index, row.method)
         if key in worker.pending:
             worker.pending.remove(key)
+        worker.trial_started, worker.stage = time.monotonic(), ""
         self.emit(row)
+
+    def overdue(self, workers: list[Assignment], limit_s: float) -> list[Assignment]:
+        """The workers whose running trial has taken longer than limit_s (0: no limit)."""
+        if not limit_s:
+            return []
+        now = time.monotonic()
+        return [w for w in workers if w.pending and now - w.trial_started > limit_s]
+
+    def timed_out(self, worker: Assignment, limit_s: float) -> None:
+        """The backend killed `worker`, whose trial ran past limit_s: that trial's `error` row,
+        the rest of its job requeued."""
+        self.deaths += 1
+        self._lose_trial(worker, timeout_message(limit_s, worker.stage))
 
     def lost(self, worker: Assignment, why: str) -> None:
         """The worker is gone (`why`: what killed it); record and requeue as the rule says."""
@@ -111,9 +160,13 @@ class Scheduler:
         if worker.job is None:
             return  # it was told to stop
         self.deaths += 1
-        if worker.pending:  # else it died after its job's last row: nothing lost
+        self._lose_trial(worker, f"the worker running this trial died ({why}); the run went on")
+
+    def _lose_trial(self, worker: Assignment, message: str) -> None:
+        """The running trial of a gone worker gets an `error` row, the rest of its job goes back
+        to the front of the queue."""
+        if worker.job is not None and worker.pending:  # else nothing of its job was lost
             (pose, name), rest = worker.pending[0], worker.pending[1:]
-            message = f"the worker running this trial died ({why}); the run went on"
             self.emit(self.lost_row(worker.job, pose, name, message))
             if rest:
                 self.todo.appendleft(job_of(worker.job.object_id, rest))

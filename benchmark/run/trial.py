@@ -34,6 +34,7 @@ from benchmark.results.files import write_depth_png, write_json, write_ply
 from benchmark.results.run_folder import artifact_dir, safe_name
 from benchmark.results.trials import TrialRow, one_line
 from benchmark.run.options import VIDEO_CHOICES, VideoChoice
+from benchmark.run.scheduling import StageHook, no_stage
 from benchmark.sim.world import Snapshot, World, WorldConfig
 from completion.metrics import surface_accuracy
 from grasping.grasp import Grasp
@@ -96,10 +97,12 @@ class TrialRunner:
         videos: VideoChoice | None = None,
         video_config: VideoConfig | None = None,
         execution: ExecutionConfig | None = None,
+        on_stage: StageHook | None = None,
     ) -> None:
         """run_dir: where per-trial artifacts go (run_dir/trials/...); None = none saved.
         videos: with run_dir, film every trial ("all") or keep the failures' videos only
-        ("failures") as <method>.mp4 beside the artifacts; None = no renderer is ever made."""
+        ("failures") as <method>.mp4 beside the artifacts; None = no renderer is ever made.
+        on_stage: told each stage of a trial as it begins (scheduling.TRIAL_STAGES)."""
         if videos is not None and videos not in VIDEO_CHOICES:
             raise ValueError(f"videos must be one of {VIDEO_CHOICES} or None, got {videos!r}")
         self.spec = built.spec
@@ -111,6 +114,7 @@ class TrialRunner:
         self.videos = videos if run_dir is not None else None
         self.video_config = video_config
         self._film: TrialFilm | None = None
+        self.on_stage: StageHook = on_stage or no_stage
 
     def close(self) -> None:
         if self._film is not None:
@@ -150,6 +154,7 @@ class TrialRunner:
 
     def run_pose(self, pose_index: int, seed: int, methods: Sequence[str]) -> Iterator[TrialRow]:
         """Rows of `methods` at one pose; an exception becomes that trial's `error` row."""
+        self.on_stage("perception")
         try:
             prepared = self.prepare(pose_index, seed)
         except Exception as exc:  # recorded in every row of this pose
@@ -197,7 +202,7 @@ class TrialRunner:
             return base.replace(reason="perception", message=snap.message or "empty object cloud")
 
         context = self._context(prepared, camera)
-        found = complete_and_detect(method, detector, partial, context)
+        found = complete_and_detect(method, detector, partial, context, self.on_stage)
         grasps, predicted = found.grasps, found.predicted_world
         accuracy = {}
         if predicted is not None:
@@ -205,6 +210,7 @@ class TrialRunner:
             accuracy = surface_accuracy(predicted, partial, truth).columns()
         if video is not None:
             video.detected(scene.data, grasps, snap.observation.depth_m)
+        self.on_stage("execution")
         t2 = time.perf_counter()
         result = self.executor.execute(grasps, video)
         t3 = time.perf_counter()

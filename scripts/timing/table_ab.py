@@ -6,9 +6,10 @@ interleaved (old, new, old, new, ...), each into a fresh folder; per-trial ratio
 
 The baseline runs from --baseline-rev's files in a temporary folder (_revision.tree_at; same venv,
 its own code on PYTHONPATH), so both sides build the same hull cache and load the same weights.
-Reports each run's wall time and, over every (trial, round), the median ratio new/old of
-t_detection_s, t_execution_s and t_total_s, and whether the rows (every column but the timings)
-are identical.
+Reports each run's wall time; over every (trial, round), the median ratio new/old of
+t_detection_s, t_execution_s and t_total_s and the median seconds of each side; whether the rows
+(every column but the timings) are identical, and how many trials' outcomes (success, reason)
+differ, with the run folders kept for a closer look (scripts/tools/same_trials.py).
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="table_ab-"))
     walls: dict[str, list[float]] = {"old": [], "new": []}
     ratios: dict[str, list[float]] = {c: [] for c in RATIOS}
-    identical = []
+    seconds: dict[str, dict[str, list[float]]] = {s: {c: [] for c in RATIOS} for s in walls}
+    identical, flips = [], []
     with tree_at(args.baseline_rev) as old_tree:
         for i in range(args.rounds):
             runs = {}
@@ -72,6 +74,10 @@ def main() -> None:
             o, n = (f.set_index(KEY) for f in (old, new))
             for c in RATIOS:
                 ratios[c] += list((n[c].astype(float) / o[c].astype(float)).dropna())
+                for side, frame in (("old", o), ("new", n)):
+                    seconds[side][c] += list(frame[c].replace("", np.nan).astype(float).dropna())
+            outcome = ["success", "reason"]
+            flips.append(int((o[outcome] != n.loc[o.index, outcome]).any(axis=1).sum()))
     command = "python scripts/timing/table_ab.py " + " ".join(sys.argv[1:])
     lines = [
         f"# Whole-table A/B: {args.baseline_rev} vs this checkout",
@@ -82,11 +88,16 @@ def main() -> None:
         "",
         f"Wall s per run: old {', '.join(f'{w:.0f}' for w in walls['old'])}; new "
         f"{', '.join(f'{w:.0f}' for w in walls['new'])}. Rows identical (all but timings): "
-        f"{sum(identical)}/{len(identical)} rounds.",
+        f"{sum(identical)}/{len(identical)} rounds. Trials whose outcome (success, reason) "
+        f"differs, per round: {', '.join(map(str, flips))} of {len(old)} (folders: {work}).",
         "",
-        "| per-trial time | median ratio new/old |",
-        "|---|---|",
-        *(f"| {c} | {np.median(ratios[c]):.3f} |" for c in RATIOS),
+        "| per-trial time | median ratio new/old | median s old | median s new |",
+        "|---|---|---|---|",
+        *(
+            f"| {c} | {np.median(ratios[c]):.3f} | {np.median(seconds['old'][c]):.3f} | "
+            f"{np.median(seconds['new'][c]):.3f} |"
+            for c in RATIOS
+        ),
         "",
     ]
     text = "\n".join(lines)

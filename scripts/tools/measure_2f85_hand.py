@@ -1,7 +1,7 @@
 """Print the Robotiq 2F-85 hand geometry measured from the Menagerie model (the method:
 assets/kinova_gen3/hand_measurement.py); the constants of grasping/hand.py come from it.
 
-Run: MENAGERIE_ROOT=/work/shared/menagerie python scripts/tools/measure_2f85_hand.py
+Run: MENAGERIE_ROOT=../shared/menagerie python scripts/tools/measure_2f85_hand.py
 """
 
 from __future__ import annotations

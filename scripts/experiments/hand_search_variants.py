@@ -1,0 +1,142 @@
+"""Variants of the detector's hand search on YCB objects outside the benchmark's ten
+(results/hand_search_variants/): finger clearance, the table in the search, GPD's hand axes.
+
+Every variant is the benchmark's detector (benchmark.methods.registry.detector_config()) with
+DetectorConfig.finger_clearance_m, table_in_search and hand_axes replaced, run as one `bench run`
+(run_benchmark: the trial code of every table) of the built-in methods gpd, gpd+completion and
+gpd+oracle sharing it, on the same settled scenes: the objects below (flat tools, low blocks,
+small balls, short open containers, boxes, bottles; none of the ten), at a pose seed that no
+committed table uses (0 and 1 are refused). The grid is every combination of --clearances-mm,
+--tables and --axes (default 2 x 2 x 2 = 8 variants).
+Writes <out>/<variant>/ (a run folder each; rerunning resumes it) and <out>/variants.md: per
+variant and method, success, `infeasible` trials and the median detection seconds, with this
+command line.
+
+    MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb MUJOCO_GL=egl \
+        python -m scripts.experiments.hand_search_variants --out results/hand_search_variants
+
+A smoke test of the script (one object, one pose, two variants, into a scratch folder):
+
+    python -m scripts.experiments.hand_search_variants --out /tmp/hsv --objects \
+        042_adjustable_wrench --poses 1 --clearances-mm 0 --tables after --axes 2 012
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import shlex
+import sys
+from pathlib import Path
+
+from benchmark.methods.registry import detector_config
+from benchmark.results.trials import read_trials
+from benchmark.run.config import RunConfig
+from benchmark.run.runner import run_benchmark
+from benchmark.sim.objects import resolve_objects
+from grasping.detector import DetectorConfig
+
+OBJECTS = (
+    "044_flat_screwdriver,042_adjustable_wrench,030_fork,033_spatula,050_medium_clamp,"
+    "051_large_clamp,073-a_lego_duplo,073-e_lego_duplo,070-a_colored_wood_blocks,026_sponge,"
+    "058_golf_ball,057_racquetball,014_lemon,018_plum,065-a_cups,065-d_cups,065-g_cups,"
+    "007_tuna_fish_can,004_sugar_box,008_pudding_box,022_windex_bottle,005_tomato_soup_can,"
+    "040_large_marker,072-a_toy_airplane,013_apple,011_banana"
+)
+METHODS = ("gpd", "gpd+completion", "gpd+oracle")
+COMMITTED_SEEDS = (0, 1)
+# Hand axes by name on the command line: the digits of GPD's hand_axes.
+AXES = {"2": (2,), "12": (1, 2), "02": (0, 2), "012": (0, 1, 2)}
+
+
+def variant_name(clearance_mm: float, table: str, axes: str) -> str:
+    return f"clear{clearance_mm:g}mm-table_{table}-axes{axes}"
+
+
+def variants(clearances_mm: list[float], tables: list[str], axes: list[str]) -> dict:
+    """Variant name -> DetectorConfig: the benchmark's detector with the search options set."""
+    base = detector_config()
+    out: dict[str, DetectorConfig] = {}
+    for clearance, table, axis in itertools.product(clearances_mm, tables, axes):
+        out[variant_name(clearance, table, axis)] = dataclasses.replace(
+            base,
+            finger_clearance_m=clearance / 1000.0,
+            table_in_search=table == "search",
+            hand_axes=AXES[axis],
+        )
+    return out
+
+
+def _table(out: Path, names: list[str], command: str, args: argparse.Namespace) -> str:
+    lines = [
+        "# Hand search variants, outside the benchmark",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Objects: {args.objects.replace(',', ', ')}; seed {args.seed}, poses 0-{args.poses - 1};"
+        " every variant on the same settled scenes with the benchmark's detector otherwise "
+        "(benchmark.methods.registry.detector_config) and the shipped LeNet. Variant: finger "
+        "clearance, the table as a filter after the search or an obstacle in it, the hand axes "
+        "(GPD's hand_axes digits). Success in % of the trials (errors left out), trials whose "
+        "grasps all failed the IK check or that had none (`infeasible`), median detection s.",
+        "",
+        "| variant | method | trials | success | infeasible | detection s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in names:
+        rows = read_trials(out / name / "trials.csv")
+        rows = rows[rows["reason"] != "error"]
+        for method in METHODS:
+            m = rows[rows["method"] == method]
+            if m.empty:
+                continue
+            detection_s = m["t_detection_s"].astype(float).median()
+            lines.append(
+                f"| {name} | {method} | {len(m)} | {100 * m['success'].mean():.0f}% | "
+                f"{(m['reason'] == 'infeasible').sum()} | {detection_s:.2f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--objects", default=OBJECTS, help="comma-separated YCB ids")
+    parser.add_argument("--seed", type=int, default=7, help="pose seed (not 0 or 1)")
+    parser.add_argument("--poses", type=int, default=5)
+    parser.add_argument("--clearances-mm", type=float, nargs="+", default=[0.0, 3.0])
+    parser.add_argument(
+        "--tables", nargs="+", choices=("after", "search"), default=["after", "search"]
+    )
+    parser.add_argument("--axes", nargs="+", choices=sorted(AXES), default=["2", "012"])
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    if args.seed in COMMITTED_SEEDS:
+        parser.error(f"seed {args.seed} is a committed table's: choose values on other seeds")
+    inside = [s.id for s in resolve_objects(args.objects) if s.in_benchmark]
+    if inside:
+        parser.error(f"{', '.join(inside)} are among the benchmark's ten: leave them out")
+    grid = variants(args.clearances_mm, args.tables, args.axes)
+    for name, detector in grid.items():
+        print(f"--- {name}", flush=True)
+        config = RunConfig(
+            objects=args.objects,
+            trials=args.poses,
+            methods=METHODS,
+            seed=args.seed,
+            workers=args.workers,
+            save_artifacts=False,
+            detector=detector,
+        )
+        run_benchmark(args.out / name, config, progress=True)
+    command = shlex.join(
+        ["python", "-m", "scripts.experiments.hand_search_variants", *sys.argv[1:]]
+    )
+    text = _table(args.out, list(grid), command, args)
+    (args.out / "variants.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
