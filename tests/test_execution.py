@@ -17,7 +17,7 @@ from assets.kinova_gen3.robot import (
     RIGHT_PADS,
     TCP_SITE,
 )
-from benchmark.execution.executor import GraspExecutor, run_scripted_grasp
+from benchmark.execution.executor import ExecutionConfig, GraspExecutor, run_scripted_grasp
 from benchmark.execution.ik import GraspIk, GraspPlan, Infeasible, flipped
 from benchmark.execution.scripted_grasps import scripted_grasps
 from benchmark.sim.ground_truth import object_surface_points
@@ -106,6 +106,45 @@ def test_finger_landing_on_box_is_a_failure(box_mjcf: Path) -> None:
     assert not result.success
     assert result.reason in ("pushed", "missed")
     assert result.lift_height_m < 0.10
+
+
+def test_a_grasp_beside_the_object_ends_when_the_object_has_left_the_hand(box_mjcf: Path) -> None:
+    """10 cm off the box, the hand closes on air: the lift ends 0.1 s in (release_s), with the
+    verdict the full lift and hold would give (ExecutionConfig(release_s=0) runs them out)."""
+    results, end_s = {}, {}
+    for release_s in (0.1, 0.0):
+        scene = _settled_scene(box_mjcf)
+        executor = GraspExecutor(scene, ExecutionConfig(release_s=release_s))
+        results[release_s] = executor.execute([_top_down_across_x(dx=0.10)])
+        end_s[release_s] = scene.data.time
+    early, full = results[0.1], results[0.0]
+    assert (early.success, early.reason) == (full.success, full.reason) == (False, "missed")
+    assert early.released_at_s is not None and full.released_at_s is None
+    assert end_s[0.0] - end_s[0.1] > 2.5  # most of the lift and all of the hold were skipped
+
+
+class _SleepWatcher:
+    """A Recorder noting, at each phase end, whether the object's kinematic tree is asleep."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.tree = scene.model.body_treeid[scene.object_body_id]
+        self.asleep: dict[str, bool] = {}
+
+    def snap(self, data: mujoco.MjData, label: str) -> None:
+        self.asleep[label] = bool(data.tree_asleep[self.tree] >= 0)
+
+    def tick(self, data: mujoco.MjData) -> None:
+        pass
+
+
+def test_the_resting_object_sleeps_until_the_hand_reaches_it(box_mjcf: Path) -> None:
+    scene = _settled_scene(box_mjcf)
+    watcher = _SleepWatcher(scene)
+    result = GraspExecutor(scene).execute([_top_down_across_x()], watcher)
+    assert result.success, result.detail
+    assert watcher.asleep["pre-grasp"] and not watcher.asleep["lifted"]
+    # Settling and observing never sleep: the flag is the execution's only.
+    assert not scene.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
 
 
 def test_unreachable_grasp_is_infeasible_and_robot_does_not_move(box_mjcf: Path) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from assets.paths import cache_dir, ycb_root
+from assets.paths import CACHE_ENV, ycb_root
 
 # The build's modules (mujoco, trimesh, coacd) load when a command runs, not with `bench --help`.
 
@@ -52,7 +52,11 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="folder with your objects.csv (default: $SIM3DSGRASP_OBJECTS_DIR)",
     )
-    build.add_argument("--cache-dir", default=None, help=f"build cache (default: {cache_dir()})")
+    build.add_argument(
+        "--cache-dir",
+        default=None,
+        help=f"build cache (default: ${CACHE_ENV}, else ~/.cache/sim3dsgrasp/build)",
+    )
     build.add_argument(
         "--threshold", type=float, default=None, help="coacd (default: BuildParams.threshold)"
     )

@@ -7,12 +7,9 @@ code (tests/test_docs.py checks that the committed page equals this output):
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Iterator
-from pathlib import Path
 
-from assets.paths import CACHE_ENV
 from benchmark.cli.main import build_parser
 
 WIDTH = 100  # usage lines are wrapped here whatever the terminal's width
@@ -101,19 +98,12 @@ def command_section(parser: argparse.ArgumentParser, summary: str | None) -> str
 
 
 def cli_markdown() -> str:
-    """The whole of docs/cli.md, the same on every machine: `bench assets build` prints its
-    resolved cache folder in its help, so the page is made without $SIM3DSGRASP_CACHE and with
-    the home folder written as `~`."""
-    saved = os.environ.pop(CACHE_ENV, None)
-    try:
-        commands = list(_subcommands(build_parser()))
-    finally:
-        if saved is not None:
-            os.environ[CACHE_ENV] = saved
+    """The whole of docs/cli.md, the same on every machine (no help text names a machine's
+    folder: tests/test_docs.py checks both)."""
+    commands = list(_subcommands(build_parser()))
     contents = [f"- [`{sub.prog}`](#{_anchor(sub.prog)})" for sub, _ in commands]
     sections = [command_section(sub, summary) for sub, summary in commands]
-    page = "\n".join([HEADER, *contents, "", *sections]).rstrip() + "\n"
-    return page.replace(str(Path.home()), "~")
+    return "\n".join([HEADER, *contents, "", *sections]).rstrip() + "\n"
 
 
 def _anchor(prog: str) -> str:

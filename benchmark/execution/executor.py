@@ -96,8 +96,10 @@ class ExecutionConfig:
     max_dof_speed: float = 100.0
     # Try at most this many grasps of a ranked list (None: all; the paper keeps GPD's top 5).
     max_candidates: int | None = None
-    # MuJoCo's sleeping during the execution: a body at rest (the settled object before the hand
-    # reaches it) costs no collision or solver work until something awake touches it.
+    # MuJoCo's sleeping during the execution, when the settled object is at rest (all its speeds
+    # below the model's sleep_tolerance): it then costs no collision or solver work until the
+    # hand touches it. An object whose resting contacts jitter faster would never fall asleep
+    # and only pay for the bookkeeping.
     sleep: bool = True
     # Lift and hold end once the object has touched no robot geom for this long (s): it is
     # falling or back on the table, so the trial has failed and its reason is already known
@@ -235,9 +237,10 @@ class GraspExecutor:
         self._left = {model.geom(n).id for n in LEFT_PADS}
         self._right = {model.geom(n).id for n in RIGHT_PADS}
         self._object_geoms = set(scene.object_geom_ids.tolist())
+        # 1 object, 2 robot, 0 world (the table and floor): a pair sums to 3 only if it is an
+        # object-robot contact (MuJoCo never reports a body with itself).
         body = model.geom_bodyid
-        self._is_object_geom = body == scene.object_body_id
-        self._is_robot_geom = (body != 0) & ~self._is_object_geom  # world: the table and floor
+        self._geom_part = np.where(body == scene.object_body_id, 1, np.where(body != 0, 2, 0))
         self._nstep = max(1, round(self.config.control_period_s / model.opt.timestep))
 
     # --- state checks --------------------------------------------------------------------------
@@ -266,13 +269,8 @@ class GraspExecutor:
     def _touches_robot(self) -> bool:
         """Does the object touch any robot geom right now."""
         data = self.scene.data
-        pairs = data.contact.geom[: data.ncon]
-        return bool(
-            np.any(
-                (self._is_object_geom[pairs[:, 0]] & self._is_robot_geom[pairs[:, 1]])
-                | (self._is_object_geom[pairs[:, 1]] & self._is_robot_geom[pairs[:, 0]])
-            )
-        )
+        parts = self._geom_part[data.contact.geom[: data.ncon]]
+        return bool((parts.sum(axis=1) == 3).any())
 
     def _bad_state_warnings(self) -> np.ndarray:
         """How often each of _BAD_STATE_WARNINGS has fired so far (counts)."""
@@ -390,7 +388,7 @@ class GraspExecutor:
         )
         model = self.scene.model
         flags = model.opt.enableflags
-        if self.config.sleep:
+        if self.config.sleep and self.scene.object_speed() < model.opt.sleep_tolerance:
             model.opt.enableflags = flags | mujoco.mjtEnableBit.mjENBL_SLEEP
         try:
             self._execute_plan(plan, result, recorder)

@@ -2,9 +2,9 @@
 
 The trial is rerun by the run's own code path (benchmark.run.trial.TrialRunner: prepare the pose,
 then run_method with a TrialVideo watching), from the seed, methods and configuration in
-run.json, in one torch thread as `bench run`'s workers do. Outcomes depend on package versions (a
-mujoco minor release flips ~1% of the trials), so a run made with other versions is refused
-rather than replayed into a different story.
+run.json, in one torch thread as `bench run`'s workers do. Outcomes depend on package versions
+(mujoco 4.2.0 instead of 4.1.0 changes 12 of the default table's 200 outcomes: docs/results.md),
+so a run made with other versions is refused rather than replayed into a different story.
 """
 
 from __future__ import annotations
