@@ -17,9 +17,10 @@ from assets.kinova_gen3.robot import (
     RIGHT_PADS,
     TCP_SITE,
 )
-from benchmark.execution.executor import ExecutionConfig, GraspExecutor, run_scripted_grasp
+from benchmark.execution.executor import ExecutionConfig, GraspExecutor
 from benchmark.execution.ik import GraspIk, GraspPlan, Infeasible, flipped
 from benchmark.execution.scripted_grasps import scripted_grasps
+from benchmark.execution.scripted_trial import run_scripted_grasp
 from benchmark.sim.ground_truth import object_surface_points
 from benchmark.sim.scene import ObjectPose, Scene
 from grasping.grasp import Grasp

@@ -57,7 +57,7 @@ def add_grasp(sub: Subparsers) -> None:
 
 
 def _cmd_grasp(args: argparse.Namespace) -> int:
-    from benchmark.execution.executor import run_scripted_grasp
+    from benchmark.execution.scripted_trial import run_scripted_grasp
     from benchmark.sim.objects import resolve_and_build
 
     _, built = resolve_and_build(args.object, data_paths(args))

@@ -25,7 +25,8 @@ from tqdm import tqdm
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.execution.executor import SUCCESS_CRITERION, run_scripted_grasp
+from benchmark.execution.executor import SUCCESS_CRITERION
+from benchmark.execution.scripted_trial import run_scripted_grasp
 
 COLUMNS = (
     "object",

@@ -1,8 +1,8 @@
 """Where an execution's simulated seconds and step time go: per phase and per contact-pair kind.
 
 For each object and pose: settle, plan the scripted grasps
-(benchmark.execution.executor.plan_scripted_grasps) and execute them with a Recorder that, after
-every control period, notes the simulated time, the wall time of the period and the contacts by
+(benchmark.execution.scripted_trial.plan_scripted_grasps) and execute them with a Recorder that,
+after every control period, notes the simulated time, the period's wall time and the contacts by
 pair kind (object-table, object-gripper, object-arm, gripper-table, robot-robot, other). Prints
 one table per phase (the segments between the executor's snapshots: to pre-grasp, approach,
 close, lift, hold) with its simulated seconds, its share of the wall time, the wall time per
@@ -25,7 +25,8 @@ import numpy as np
 from assets.kinova_gen3.robot import GRIPPER_PREFIX
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.execution.executor import GraspExecutor, plan_scripted_grasps
+from benchmark.execution.executor import GraspExecutor
+from benchmark.execution.scripted_trial import plan_scripted_grasps
 from benchmark.sim.scene import TABLE_GEOM, Scene, object_pose
 
 # The executor's snapshot labels -> the phase that begins there (the dwells belong to the motion

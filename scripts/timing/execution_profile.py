@@ -1,7 +1,7 @@
 """Where a grasp execution's physics time goes: MuJoCo's own timers over whole scripted trials.
 
 For each object and pose: settle, plan the scripted grasps
-(benchmark.execution.executor.plan_scripted_grasps), execute them, and read mjData.timer: the
+(benchmark.execution.scripted_trial.plan_scripted_grasps), execute them, and read mjData.timer: the
 share of mj_step spent in collision detection (broad and narrow phase), the constraint solver and
 the rest, with the object's collision geom count and the mean number of contacts per step. Timers
 are wall clock: on a shared machine compare shares, not seconds.
@@ -19,7 +19,8 @@ import mujoco
 
 from assets.ycb.build import build_object
 from assets.ycb.catalog import load_catalog
-from benchmark.execution.executor import GraspExecutor, plan_scripted_grasps
+from benchmark.execution.executor import GraspExecutor
+from benchmark.execution.scripted_trial import plan_scripted_grasps
 from benchmark.sim.scene import Scene, object_pose
 
 TIMERS = {
