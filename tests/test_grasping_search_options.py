@@ -39,7 +39,7 @@ ARM = CandidateSettings(
     approach_thresh_rad=math.radians(55),
 )
 # Made by the search before these options existed (same recipe as _search_outputs).
-BEFORE = Path(__file__).parent / "data" / "hand_search_before_options.npz"
+BEFORE = Path(__file__).parent / "fixtures" / "hand_search_before_options.npz"
 COUNT_FIELDS = (
     "samples",
     "hands_tested",
