@@ -100,10 +100,13 @@ def run_in_workers(
         child.close()  # only the worker holds it now: its death is EOF here
         pool.append(_Worker(process=process, conn=parent))
 
-    def on_exit(worker: _Worker) -> None:
+    def remove(worker: _Worker) -> None:
         worker.process.join()
         worker.conn.close()
         pool.remove(worker)
+
+    def on_exit(worker: _Worker) -> None:
+        remove(worker)
         why = describe_exit(worker.process.exitcode)
         if worker.crash:
             why += ": " + worker.crash.strip().splitlines()[-1]
@@ -111,9 +114,7 @@ def run_in_workers(
 
     def kill(worker: _Worker, limit_s: float) -> None:
         worker.process.kill()
-        worker.process.join()
-        worker.conn.close()
-        pool.remove(worker)
+        remove(worker)
         book.timed_out(worker, limit_s)
 
     poll_s = poll_interval_s(trial_timeout_s)
