@@ -8,12 +8,13 @@ from typing import Any
 # results/hand_search_variants/.
 HAND_SEARCHES: dict[str, dict[str, Any]] = {
     # GPD's search: a finger may touch the cloud, the table drops hands after they are deepened,
-    # hands turn about the curvature axis; the shipped LeNet. The committed tables' detector.
+    # hands turn about the curvature axis; the first LeNet. The tables' detector before #26.
     "gpd": {},
-    # The hand search chosen off the tables (results/hand_search_variants/): fingers and palm
-    # 3 mm clear of the cloud (the hulls' p99 departure from the mesh), the table an obstacle of
-    # the search, hands about all three axes of GPD's frame at 4 angles each (as good as 8 on
-    # the tuning objects at 0.6x the detection time), and the LeNet trained on such candidates.
+    # The default: the hand search chosen off the tables (results/hand_search_variants/):
+    # fingers and palm 3 mm clear of the cloud (the hulls' p99 departure from the mesh), the
+    # table an obstacle of the search, hands about all three axes of GPD's frame at 4 angles each
+    # (as good as 8 on the tuning objects at 0.6x the detection time), and the LeNet trained on
+    # such candidates.
     "clear-all-axes": {
         "finger_clearance_m": 0.003,
         "table_in_search": True,
@@ -29,4 +30,4 @@ HAND_SEARCHES: dict[str, dict[str, Any]] = {
         "hand_axes": (0, 1, 2),
     },
 }
-DEFAULT_HAND_SEARCH = "gpd"
+DEFAULT_HAND_SEARCH = "clear-all-axes"
