@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from benchmark.report.families import family_markdown, family_of, family_table
+from benchmark.report.families import family_markdown, family_of, family_table, group_table
 from benchmark.report.tables import mcnemar_exact
 
 
@@ -52,3 +52,19 @@ def test_family_table_pairs_each_pose_with_gpd() -> None:
     assert table.loc[("food", "gpd+completion"), "n"] == 2
     text = family_markdown(table.reset_index(), ["gpd", "gpd+completion"])
     assert "| kitchen | 1 | 50% (2/4) | 75% (3/4) 1/2, p=1 |" in text
+
+
+def test_groups_may_overlap_and_count_infeasible_trials() -> None:
+    trials = pd.DataFrame(
+        _rows("025_mug", "gpd", [1, 0]) + _rows("025_mug", "gpd+oracle", [0, 1])
+        + _rows("001_chips_can", "gpd", [0]) + _rows("001_chips_can", "gpd+oracle", [1])
+    )  # fmt: skip
+    trials.loc[trials["object_id"] == "001_chips_can", "reason"] = ["infeasible", ""]
+    groups = {"all": {"025_mug", "001_chips_can"}, "mug": {"025_mug"}, "none": {"x"}}
+    table = group_table(trials, ["gpd", "gpd+oracle"], groups).set_index(["group", "method"])
+    assert list(dict.fromkeys(table.index.get_level_values(0))) == ["all", "mug"]
+    assert table.loc[("all", "gpd"), "infeasible"] == 1
+    assert table.loc[("all", "gpd+oracle"), ["only_gpd", "only_method"]].tolist() == [1, 2]
+    assert table.loc[("mug", "gpd+oracle"), "n"] == 2
+    text = family_markdown(table.reset_index(), ["gpd", "gpd+oracle"], column="group")
+    assert text.startswith("| group | objects |")

@@ -23,15 +23,16 @@ from grasping.detector import DetectorConfig, detect
 from grasping.synthetic import DEFAULT_CAMERA_POS, partial_box_cloud
 
 
-def test_every_hand_search_is_a_detector_and_the_default_is_the_tables() -> None:
+def test_every_hand_search_is_a_detector_and_the_default_is_the_frozen_one() -> None:
     fields = {f.name for f in dataclasses.fields(DetectorConfig)}
     for name, options in HAND_SEARCHES.items():
         assert set(options) <= fields, name
         config = detector_config(name)
         assert all(getattr(config, k) == v for k, v in options.items())
-    # The committed tables' detector record: none of the later options.
+    # GPD's search records none of the later options (run folders from before them match it).
     assert detector_config() == detector_config(DEFAULT_HAND_SEARCH)
-    assert "hand_axes" not in detector_config().to_dict()
+    assert DEFAULT_HAND_SEARCH == "clear-all-axes"
+    assert "hand_axes" not in detector_config("gpd").to_dict()
     assert detector_config("clear-all-axes").to_dict()["hand_axes"] == (0, 1, 2)
 
 

@@ -10,7 +10,7 @@ in `user`. Per family and method: successes / valid trials, and against `gpd` th
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 
 import pandas as pd
 
@@ -39,23 +39,37 @@ def family_of(object_id: str) -> str:
 
 
 def family_table(trials: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
-    """One row per (family, method): objects, n, successes, rate, and against BASELINE the trials
-    only the baseline won, only the method won, and McNemar's p (error trials left out)."""
-    ok = trials[trials["reason"] != "error"].assign(family=lambda t: t["object_id"].map(family_of))
+    """One row per (family, method): objects, n, successes, rate, infeasible, and against
+    BASELINE the trials only the baseline won, only the method won, and McNemar's p (error trials
+    left out)."""
+    families = trials["object_id"].map(family_of)
+    order = [name for name, _, _ in FAMILIES] + ["user"]
+    groups = {f: set(trials.loc[families == f, "object_id"]) for f in order if f in set(families)}
+    return group_table(trials, methods, groups).rename(columns={"group": "family"})
+
+
+def group_table(
+    trials: pd.DataFrame, methods: Sequence[str], groups: Mapping[str, Collection[str]]
+) -> pd.DataFrame:
+    """family_table for any named groups of object ids (a group may overlap another): one row per
+    (group, method) with the column `group`; groups without a valid trial are left out."""
+    ok = trials[trials["reason"] != "error"]
     key = ["object_id", "pose_index", "seed"]
     rows = []
-    order = [name for name, _, _ in FAMILIES] + ["user"]
-    for family in [f for f in order if f in set(ok["family"])]:
-        part = ok[ok["family"] == family]
+    for group, object_ids in groups.items():
+        part = ok[ok["object_id"].isin(set(object_ids))]
+        if part.empty:
+            continue
         base = part[part["method"] == BASELINE].set_index(key)["success"].astype(int)
         for method in methods:
             mine = part[part["method"] == method]
             row = {
-                "family": family,
+                "group": group,
                 "method": method,
                 "objects": mine["object_id"].nunique(),
                 "n": len(mine),
                 "successes": int(mine["success"].astype(int).sum()),
+                "infeasible": int((mine["reason"] == "infeasible").sum()),
             }
             row["rate"] = row["successes"] / row["n"] if row["n"] else float("nan")
             if method != BASELINE and len(base):
@@ -71,14 +85,14 @@ def family_table(trials: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def family_markdown(table: pd.DataFrame, methods: Sequence[str]) -> str:
-    """A markdown table: one row per family, per method its rate (successes/n) and, for the
-    non-baseline methods, the paired wins vs gpd and p."""
-    header = ["family", "objects"] + [
+def family_markdown(table: pd.DataFrame, methods: Sequence[str], column: str = "family") -> str:
+    """A markdown table: one row per family (or per `column` of a group_table), per method its
+    rate (successes/n) and, for the non-baseline methods, the paired wins vs gpd and p."""
+    header = [column, "objects"] + [
         m if m == BASELINE else f"{m} (vs gpd: -/+, p)" for m in methods
     ]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for family, part in table.groupby("family", sort=False):
+    for family, part in table.groupby(column, sort=False):
         by = part.set_index("method")
         cells = [family, str(int(by["objects"].max()))]
         for m in methods:

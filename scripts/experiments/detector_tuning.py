@@ -45,7 +45,8 @@ OBJECTS = (
 SEED = 7
 POSES = 5
 
-_FULL = detector_config()
+# The arm rules were chosen with GPD's hand search, before issue #26's.
+_FULL = detector_config("gpd")
 _OFF = dataclasses.replace(
     _FULL, approach_direction=None, arm_body=None, min_separation_m=0.0, min_separation_rad=0.0
 )

@@ -1,14 +1,14 @@
 """Variants of the detector's hand search on YCB objects outside the benchmark's ten
 (results/hand_search_variants/): finger clearance, the table in the search, GPD's hand axes.
 
-Every variant is the benchmark's detector (benchmark.methods.registry.detector_config()) with
-DetectorConfig.finger_clearance_m, table_in_search and hand_axes replaced, run as one `bench run`
-(run_benchmark: the trial code of every table) of the built-in methods gpd, gpd+completion and
-gpd+oracle sharing it, on the same settled scenes: the objects below (flat tools, low blocks,
-small balls, short open containers, boxes, bottles; none of the ten, none of KEPT_OUT), at a
-pose seed that no committed table uses (0 and 1 are refused). The grid is every combination of
---clearances-mm, --tables, --axes and --orientations (default 2 x 2 x 2 x 1 = 8 variants; --only
-picks some), with the shipped LeNet or --classifier's.
+Every variant is the benchmark's detector with GPD's search (benchmark.methods.registry
+.detector_config("gpd")) with DetectorConfig.finger_clearance_m, table_in_search and hand_axes
+replaced, run as one `bench run` (run_benchmark: the trial code of every table) of the built-in
+methods gpd, gpd+completion and gpd+oracle sharing it, on the same settled scenes: the objects
+below (flat tools, low blocks, small balls, short open containers, boxes, bottles; none of the
+ten, none of KEPT_OUT), at a pose seed that no committed table uses (0 and 1 are refused). The
+grid is every combination of --clearances-mm, --tables, --axes and --orientations (default
+2 x 2 x 2 x 1 = 8 variants; --only picks some), with the shipped LeNet or --classifier's.
 Writes <out>/<variant>/ (a run folder each; rerunning resumes it) and <out>/variants.md: per
 finished variant and method, success, `infeasible` trials, the median detection seconds and the
 score AUC, with this command line.
@@ -77,7 +77,7 @@ def variants(
 ) -> dict:
     """Variant name -> DetectorConfig: the benchmark's detector with the search options set (and
     the LeNet file `classifier` instead of the shipped one)."""
-    base = detector_config()
+    base = detector_config("gpd")  # the search the variants were run from, the shipped LeNet
     if classifier is not None:
         base = dataclasses.replace(base, classifier_weights=str(classifier))
     out: dict[str, DetectorConfig] = {}

@@ -6,8 +6,8 @@ Run (with MENAGERIE_ROOT, YCB_ROOT and MUJOCO_GL=egl set):
 
 Clouds: for each benchmark object (--objects, default the ten) and pose 0..K-1 of --seed, the
 segmented partial cloud, as the benchmark sees it (benchmark.sim.views.benchmark_views).
-Detector: the benchmark's own settings (benchmark.methods.detector_config(): the shipped trained
-LeNet, the table plane) with --samples samples and the CNN in --dtype.
+Detector: the benchmark's own settings (benchmark.methods.detector_config(): the default hand
+search and its LeNet, the table plane) with --samples samples and the CNN in --dtype.
 Setups "TxW": T torch threads and W worker processes (DetectorConfig.workers: the samples are
 dealt out to W processes that search and score their hands; numpy holds the GIL, so threads
 would not help). 1x1 is how the benchmark's worker processes run; on 2 cores, 1x2 gives the
