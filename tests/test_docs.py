@@ -1,7 +1,8 @@
 """Docs that cannot go stale: every relative link and image of the Markdown files resolves, every
 `bench` command in README.md and docs/ parses with the real argument parser (parsed, not run),
-docs/cli.md is what its generator prints, the success criterion the docs quote is the code's, and
-no committed file holds a path of the machine that made it."""
+docs/cli.md is what its generator prints, the success criterion the docs quote is the code's, the
+result rows of README.md and docs/results.md are the committed pooled tables', and no committed
+file holds a path of the machine that made it."""
 
 from __future__ import annotations
 
@@ -176,6 +177,43 @@ def test_the_success_criterion_in_the_docs_is_the_codes() -> None:
         f"no robot geom for {cfg.release_s:g} s",
     ):
         assert stated in SUCCESS_CRITERION, stated
+
+
+SIM_ROW = re.compile(r"^\| sim: `?([^`|]+?)`?(?: \([^)|]*\))? \|(.*)\|\s*$", re.M)
+YCB_ROW = re.compile(r"^\| YCB, ([^|]+?) \| \d+ \|(.*)\|\s*$", re.M)
+
+
+def _percents(cells: str) -> list[int]:
+    return [int(c.strip().strip("*").split("%")[0]) for c in cells.split("|")]
+
+
+@pytest.mark.parametrize("page", ["README.md", "docs/results.md"])
+def test_the_table_iv_rows_are_the_pooled_tables(page: str) -> None:
+    import pandas as pd
+
+    summary = pd.read_csv(REPO / "results/benchmark_pooled/summary.csv")
+    rows = SIM_ROW.findall((REPO / page).read_text())
+    assert len(rows) >= 3
+    for method, cells in rows:
+        mine = summary[summary["method"] == method]
+        committed = [round(100 * r) for r in mine["rate"]]  # Avg, then the objects in order
+        assert _percents(cells) == committed, f"{page}: the row of {method} is stale"
+
+
+def test_the_readme_all_ycb_rows_are_the_pooled_groups() -> None:
+    import pandas as pd
+
+    groups = pd.read_csv(REPO / "results/all_ycb_pooled/groups.csv")
+    text = (REPO / "README.md").read_text()
+    header = re.search(r"^\| objects \| trials per method \|(.*)\|\s*$", text, re.M)
+    assert header is not None
+    methods = [c.strip().strip("`") for c in header.group(1).split("|")]
+    rows = YCB_ROW.findall(text)
+    assert len(rows) >= 2
+    for group, cells in rows:
+        mine = groups[groups["group"] == group].set_index("method")
+        committed = [round(100 * mine.loc[m, "rate"]) for m in methods]
+        assert _percents(cells) == committed, f"README.md: the all-YCB row of {group} is stale"
 
 
 def test_no_committed_file_names_a_folder_of_this_machine() -> None:

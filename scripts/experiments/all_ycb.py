@@ -107,7 +107,8 @@ def main() -> None:
     groups = group_table(trials, methods, _groups(set(trials["object_id"])))
     command = shlex.join(["python", "-m", "scripts.experiments.all_ycb", *sys.argv[1:]])
     runs = "; ".join(
-        f"`{shlex.join(m['command'][1:])}` (seed {m['seed']}, {m['wall_s'] / 60:.0f} min wall)"
+        f"`{shlex.join(m['command'][1:])}` (seed {m['seed']}, "
+        f"{m.get('wall_s', float('nan')) / 60:.0f} min wall)"
         for m in metas
     )
     head = (

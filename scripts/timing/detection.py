@@ -119,7 +119,7 @@ def main() -> None:
     if args.image_batch is not None:
         base = dataclasses.replace(base, image_batch=args.image_batch)
     if base.scorer != "cnn":
-        raise SystemExit("the shipped LeNet weights are missing: this benchmark times the CNN")
+        raise SystemExit("the LeNet weights are missing: this benchmark times the CNN")
     t0 = time.perf_counter()
     clouds = _clouds(args.objects, args.poses, args.seed)
     print(f"{len(clouds)} clouds in {time.perf_counter() - t0:.0f} s", flush=True)
@@ -203,8 +203,9 @@ def _write(
         f"torch {torch.__version__}, native bfloat16: {native_bfloat16()}.",
         "",
         f"Detector: benchmark.methods.detector_config() with num_samples {cfg.num_samples}, "
-        f"shipped LeNet, cnn_dtype {cfg.cnn_dtype} (ran as {effective}), image_batch "
-        f"{cfg.image_batch}. {len(first)} clouds (poses 0..{args.poses - 1}, seed {args.seed}), "
+        f"LeNet {cfg.classifier_weights or 'shipped'}, cnn_dtype {cfg.cnn_dtype} "
+        f"(ran as {effective}), image_batch {cfg.image_batch}. {len(first)} clouds "
+        f"(poses 0..{args.poses - 1}, seed {args.seed}), "
         f"{args.runs} timed rounds each (the setups take turns) after one warm-up per setup.",
         "",
         f"Candidates per cloud: median {np.median(counts):.0f}, min {min(counts)}, "
