@@ -294,9 +294,11 @@ def test_records_leave_the_options_out_at_their_defaults() -> None:
     assert record["min_bite_m"] == 0.005
 
 
-def test_a_run_folder_made_before_the_options_still_resumes() -> None:
-    """The committed default table's fingerprint matches the default run configuration (its
-    detector record has none of the options), and an option set makes it another one."""
+def test_the_committed_table_resumes_and_a_folder_of_gpds_search_keeps_its_record() -> None:
+    """The committed default table's fingerprint is the default run configuration's; a detector
+    with another option is another configuration; GPD's search records none of the options, so a
+    folder made before they existed matches `--hand-search gpd`."""
+    from benchmark.methods.registry import detector_config
     from benchmark.results.run_folder import RunError
     from benchmark.results.run_json import check_compatible, read_run_json
     from benchmark.run.config import RunConfig
@@ -309,14 +311,13 @@ def test_a_run_folder_made_before_the_options_still_resumes() -> None:
     previous["fingerprint"]["detector"]["cnn_dtype_effective"] = now["detector"][
         "cnn_dtype_effective"
     ]
-    # The execution (sleep, release, stillness, lift speed) and the scene (its arena) have changed
-    # since (CHANGELOG.md): not this test's subject.
-    for part in ("execution", "world"):
-        previous["fingerprint"][part] = now[part]
     check_compatible(previous, now, {})
-    changed = dataclasses.replace(config.detector, finger_clearance_m=0.003)
+    changed = dataclasses.replace(config.detector, finger_clearance_m=0.0)
     with pytest.raises(RunError, match="another detector configuration"):
         check_compatible(previous, fingerprint(dataclasses.replace(config, detector=changed)), {})
+    gpd = fingerprint(dataclasses.replace(config, detector=detector_config("gpd")))["detector"]
+    options = ("finger_clearance_m", "table_in_search", "min_bite_m", "hand_axes")
+    assert not set(options) & set(gpd) and set(options[:2]) <= set(now["detector"])
 
 
 def test_counts_add_up_with_the_table_in_the_search() -> None:

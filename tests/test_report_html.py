@@ -123,7 +123,8 @@ def test_grid_numbers_equal_summary_csv(browser, all_ycb: Path) -> None:
         "return [...document.querySelectorAll('#grid td.cell')].map(td => "
         "[td.dataset.object, td.dataset.method, +td.dataset.n, +td.dataset.k, td.innerText])"
     )
-    assert len(cells) == len(summary) == 71 * 3
+    methods = read_trials(ALL_YCB / "trials.csv")["method"].nunique()
+    assert len(cells) == len(summary) == 71 * methods  # 70 objects and Avg
     shown = {(o, m): (n, k, text) for o, m, n, k, text in cells}
     for row in summary.itertuples():
         n, k, text = shown[(str(row.object_id), row.method)]
@@ -159,7 +160,8 @@ def test_filters_by_reason_and_method(browser, all_ycb: Path) -> None:
     browser.find_element(by.ID, "show-all").click()  # every cell, still only `infeasible`
     assert len(_listed(browser, by)) == int((trials["reason"] == "infeasible").sum())
     browser.find_element(by.CSS_SELECTOR, ".mfilter[value='gpd']").click()  # hide gpd
-    assert {m for _, m, _, _ in _listed(browser, by)} == {"gpd+completion", "gpd+oracle"}
+    others = set(trials.loc[trials["reason"] == "infeasible", "method"]) - {"gpd"}
+    assert {m for _, m, _, _ in _listed(browser, by)} == others and others
 
 
 def test_a_trials_video_loads_its_file(browser, filmed_run: Path) -> None:
