@@ -106,7 +106,7 @@ def add_detect(sub: Subparsers) -> None:
         choices=("cnn", "antipodal"),
         default=None,
         help="replace the method's GPD scorer (default: the method's, as in `bench run`): "
-        "cnn: the shipped LeNet on grasp images; antipodal: geometry only",
+        "cnn: the detector's LeNet on grasp images; antipodal: geometry only",
     )
     det.add_argument("--out", type=Path, required=True, help="output folder")
     add_data_flags(det)
