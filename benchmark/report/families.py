@@ -43,8 +43,9 @@ def family_table(trials: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
     BASELINE the trials only the baseline won, only the method won, and McNemar's p (error trials
     left out)."""
     families = trials["object_id"].map(family_of)
+    present = set(families)
     order = [name for name, _, _ in FAMILIES] + ["user"]
-    groups = {f: set(trials.loc[families == f, "object_id"]) for f in order if f in set(families)}
+    groups = {f: set(trials.loc[families == f, "object_id"]) for f in order if f in present}
     return group_table(trials, methods, groups).rename(columns={"group": "family"})
 
 

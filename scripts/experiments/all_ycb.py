@@ -70,13 +70,14 @@ def goals(trials: pd.DataFrame, groups: pd.DataFrame, families: pd.DataFrame) ->
     ok = trials[trials["reason"] != "error"]
     grasped = ok.groupby("object_id")["success"].apply(lambda s: s.astype(bool).any())
     never = sorted(grasped.index[~grasped])
-    rest = ok[~ok["object_id"].isin(never)]
-    for method in ok["method"].unique():
-        mine, kept = ok[ok["method"] == method], rest[rest["method"] == method]
-        share = 100 * (mine["reason"] == "infeasible").mean()
-        share_rest = 100 * (kept["reason"] == "infeasible").mean()
+    methods = list(groups["method"].unique())
+    rest = group_table(trials, methods, {"rest": set(grasped.index[grasped])}).set_index("method")
+    every = groups[groups["group"] == "all objects"].set_index("method")
+    for method in methods:
+        share = 100 * every.loc[method, "infeasible"] / every.loc[method, "n"]
+        share_rest = 100 * rest.loc[method, "infeasible"] / rest.loc[method, "n"]
         lines.append(
-            f"- (b) `{method}` infeasible <= 5%: {share:.1f}% of {len(mine)} trials, "
+            f"- (b) `{method}` infeasible <= 5%: {share:.1f}% of {every.loc[method, 'n']} trials, "
             f"{share_rest:.1f}% without the objects no method grasped. "
             f"**{'met' if share_rest <= 5.0 else 'missed'}**"
         )

@@ -8,7 +8,8 @@ methods gpd, gpd+completion and gpd+oracle sharing it, on the same settled scene
 below (flat tools, low blocks, small balls, short open containers, boxes, bottles; none of the
 ten, none of KEPT_OUT), at a pose seed that no committed table uses (0 and 1 are refused). The
 grid is every combination of --clearances-mm, --tables, --axes and --orientations (default
-2 x 2 x 2 x 1 = 8 variants; --only picks some), with the shipped LeNet or --classifier's.
+2 x 2 x 2 x 1 = 8 variants; --only picks some), with the first LeNet (GPD's search's) or
+--classifier's.
 Writes <out>/<variant>/ (a run folder each; rerunning resumes it) and <out>/variants.md: per
 finished variant and method, success, `infeasible` trials, the median detection seconds and the
 score AUC, with this command line.
@@ -77,7 +78,7 @@ def variants(
 ) -> dict:
     """Variant name -> DetectorConfig: the benchmark's detector with the search options set (and
     the LeNet file `classifier` instead of the shipped one)."""
-    base = detector_config("gpd")  # the search the variants were run from, the shipped LeNet
+    base = detector_config("gpd")  # the search the variants start from, and the first LeNet
     if classifier is not None:
         base = dataclasses.replace(base, classifier_weights=str(classifier))
     out: dict[str, DetectorConfig] = {}
