@@ -200,17 +200,23 @@ def _min_jerk(s: float) -> float:
     return float(s**3 * (10.0 - 15.0 * s + 6.0 * s**2))
 
 
-def _waypoint_path(waypoints: np.ndarray) -> Callable[[float], np.ndarray]:
-    """Joint targets at progress s in [0, 1] along evenly spaced waypoint rows (piecewise linear,
-    minimum-jerk timing)."""
+def _index(ids: np.ndarray) -> slice | np.ndarray:
+    """ids as a slice where they are consecutive (indexing by it gives a view, cheaper in the
+    per-control-period loop), else the ids themselves."""
+    ids = np.asarray(ids)
+    if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
+        return slice(int(ids[0]), int(ids[0]) + len(ids))
+    return ids
+
+
+def _waypoint_targets(waypoints: np.ndarray, ticks: int) -> np.ndarray:
+    """Joint targets (ticks, joints) at the end of each of a segment's control periods: piecewise
+    linear along evenly spaced waypoint rows, minimum-jerk timing (progress k / ticks after
+    period k). Computed for the whole segment at once: the per-period loop stays cheap."""
     n = len(waypoints) - 1
-
-    def at(s: float) -> np.ndarray:
-        u = _min_jerk(s) * n
-        k = min(int(u), n - 1)
-        return waypoints[k] + (u - k) * (waypoints[k + 1] - waypoints[k])
-
-    return at
+    u = np.array([_min_jerk(k / ticks) * n for k in range(1, ticks + 1)])
+    row = np.minimum(u.astype(np.int64), n - 1)
+    return waypoints[row] + (u - row)[:, None] * (waypoints[row + 1] - waypoints[row])
 
 
 class GraspExecutor:
@@ -229,10 +235,10 @@ class GraspExecutor:
         self.config = config or ExecutionConfig()
         self.ik = GraspIk(scene.model, ik_config)
         model = scene.model
-        self._arm_act = arm_actuator_ids(model)
+        self._arm_act = _index(arm_actuator_ids(model))
         self._arm_qadr = arm_qpos_adr(model)
-        self._arm_dof = arm_dof_adr(model)
-        self._gripper_dof = gripper_dof_adr(model)
+        self._arm_dof = _index(arm_dof_adr(model))
+        self._gripper_dof = _index(gripper_dof_adr(model))
         self._gripper_act = model.actuator(GRIPPER_ACTUATOR).id
         self._gripper_base = model.body(GRIPPER_PREFIX + "base").id
         self._left = {model.geom(n).id for n in LEFT_PADS}
@@ -241,7 +247,8 @@ class GraspExecutor:
         # 1 object, 2 robot, 0 world (the table and floor): a pair sums to 3 only if it is an
         # object-robot contact (MuJoCo never reports a body with itself).
         body = model.geom_bodyid
-        self._geom_part = np.where(body == scene.object_body_id, 1, np.where(body != 0, 2, 0))
+        part = np.where(body == scene.object_body_id, 1, np.where(body != 0, 2, 0))
+        self._object_robot = part[:, None] + part[None, :] == 3  # (ngeom, ngeom)
         self._nstep = max(1, round(self.config.control_period_s / model.opt.timestep))
 
     # --- state checks --------------------------------------------------------------------------
@@ -270,25 +277,31 @@ class GraspExecutor:
     def _touches_robot(self) -> bool:
         """Does the object touch any robot geom right now."""
         data = self.scene.data
-        parts = self._geom_part[data.contact.geom[: data.ncon]]
-        return bool((parts.sum(axis=1) == 3).any())
+        if data.ncon == 0:
+            return False
+        geom = data.contact.geom[: data.ncon]
+        return bool(self._object_robot[geom[:, 0], geom[:, 1]].any())
 
     def _bad_state_warnings(self) -> np.ndarray:
         """How often each of _BAD_STATE_WARNINGS has fired so far (counts)."""
         return self.scene.data.warning.number[_BAD_STATE_WARNING_IDS]
 
-    def _check_stable(self, warnings_before: np.ndarray) -> None:
+    def _check_stable(self, warnings_before: list[int]) -> None:
+        # Runs after every control period, where each numpy call costs several microseconds
+        # (the step has just evicted numpy's code from the caches): one test on plain floats
+        # that passes only when all is well (a finite sum means finite terms; a NaN or an
+        # infinity makes it fail), then the checks in reporting order.
         data = self.scene.data
-        counts = self._bad_state_warnings()
-        speed = float(np.abs(data.qvel).max())
-        # Runs after every control tick: one cheap test that passes only when all is well (a NaN
-        # speed fails it, a finite sum means finite terms), then the checks in reporting order.
+        qvel = data.qvel.tolist()
+        limit = self.config.max_dof_speed
         if (
-            speed <= self.config.max_dof_speed
-            and (counts <= warnings_before).all()
-            and math.isfinite(data.qpos.sum())
+            math.isfinite(sum(qvel) + sum(data.qpos.tolist()))
+            and max(qvel) <= limit
+            and min(qvel) >= -limit
+            and self._bad_state_warnings().tolist() == warnings_before  # counts only rise
         ):
             return
+        counts = self._bad_state_warnings()
         if np.any(counts > warnings_before):
             names = [
                 w.name
@@ -296,6 +309,7 @@ class GraspExecutor:
                 if n > b
             ]
             raise _Unstable(f"MuJoCo warning {', '.join(names)} at t = {data.time:.3f} s")
+        speed = float(np.abs(data.qvel).max())
         if not (np.isfinite(speed) and np.all(np.isfinite(data.qpos))):
             raise _Unstable(f"non-finite state at t = {data.time:.3f} s")
         if speed > self.config.max_dof_speed:
@@ -305,24 +319,26 @@ class GraspExecutor:
 
     def _run(
         self,
-        path: Callable[[float], np.ndarray] | None,
+        waypoints: np.ndarray | None,
         duration_s: float,
-        warnings_before: np.ndarray,
+        warnings_before: list[int],
         tick: Callable[[mujoco.MjData], None] | None = None,
         done: Callable[[], bool] | None = None,
         done_s: float = 0.0,
     ) -> bool:
-        """Step physics for `duration_s`, updating arm targets from path(t / duration) if given;
-        tick(data) after each control period (a Recorder's). With `done`, stop early once done()
-        has held after every control period for done_s; returns whether it did."""
+        """Step physics for `duration_s`, moving the arm's targets along `waypoints` (rows of arm
+        joints, see _waypoint_targets) if given; tick(data) after each control period (a
+        Recorder's). With `done`, stop early once done() has held after every control period
+        for done_s; returns whether it did."""
         model, data = self.scene.model, self.scene.data
         period = self._nstep * model.opt.timestep
         ticks = max(1, math.ceil(duration_s / period))
         done_ticks = max(1, math.ceil(done_s / period))
+        targets = None if waypoints is None else _waypoint_targets(waypoints, ticks)
         held = 0  # control periods in a row after which done() was true
-        for k in range(1, ticks + 1):
-            if path is not None:
-                data.ctrl[self._arm_act] = path(k / ticks)
+        for k in range(ticks):
+            if targets is not None:
+                data.ctrl[self._arm_act] = targets[k]
             mujoco.mj_step(model, data, nstep=self._nstep)
             self._check_stable(warnings_before)
             if tick is not None:
@@ -337,17 +353,20 @@ class GraspExecutor:
         """Lift and hold end: the object touches no robot geom."""
         return not self._touches_robot()
 
+    def _still(self, dofs: slice | np.ndarray) -> bool:
+        """Every speed of these dofs below still_speed (plain floats: see _check_stable)."""
+        qvel = self.scene.data.qvel[dofs].tolist()
+        still = self.config.still_speed
+        return max(qvel) < still and min(qvel) > -still
+
     def _arm_still(self) -> bool:
         """A dwell ends: every arm joint slower than still_speed."""
-        qvel = self.scene.data.qvel[self._arm_dof]
-        return bool(np.abs(qvel).max() < self.config.still_speed)
+        return self._still(self._arm_dof)
 
     def _grip_still(self) -> bool:
         """The close ends: the gripper's joints and the object slower than still_speed."""
-        qvel = self.scene.data.qvel[self._gripper_dof]
-        return bool(
-            np.abs(qvel).max() < self.config.still_speed
-            and self.scene.object_speed() < self.config.still_speed
+        return (
+            self._still(self._gripper_dof) and self.scene.object_speed() < self.config.still_speed
         )
 
     def _segment_time(
@@ -427,7 +446,7 @@ class GraspExecutor:
         data = self.scene.data
         snap = (lambda label: recorder.snap(data, label)) if recorder else (lambda label: None)
         tick = recorder.tick if recorder else None
-        warnings0 = self._bad_state_warnings()
+        warnings0 = self._bad_state_warnings().tolist()
         com0 = self._object_com()
         timings = result.timings_s
         snap("start")
@@ -435,11 +454,11 @@ class GraspExecutor:
         t0 = time.perf_counter()
         dwell = {"done": self._arm_still, "done_s": cfg.still_s}
         to_pre = np.array([data.ctrl[self._arm_act], plan.q_pregrasp])
-        self._run(_waypoint_path(to_pre), self._segment_time(to_pre, 0.0, 0.0), warnings0, tick)
+        self._run(to_pre, self._segment_time(to_pre, 0.0, 0.0), warnings0, tick)
         self._run(None, cfg.dwell_s, warnings0, tick, **dwell)
         snap("pre-grasp")
         self._run(
-            _waypoint_path(plan.approach_q),
+            plan.approach_q,
             self._segment_time(plan.approach_q, ik_cfg.pregrasp_distance_m, cfg.approach_speed_m_s),
             warnings0,
             tick,
@@ -459,7 +478,7 @@ class GraspExecutor:
         t0 = time.perf_counter()
         release = {"done": self._released if cfg.release_s else None, "done_s": cfg.release_s}
         released = self._run(
-            _waypoint_path(plan.lift_q),
+            plan.lift_q,
             self._segment_time(plan.lift_q, ik_cfg.lift_height_m, cfg.lift_speed_m_s),
             warnings0,
             tick,

@@ -200,7 +200,10 @@ class Scene:
     def object_speed(self) -> float:
         """Largest of the linear speed (m/s) and angular speed (rad/s) of the object."""
         qvel = self.data.qvel[self._object_qvel]
-        return float(max(np.linalg.norm(qvel[:3]), np.linalg.norm(qvel[3:])))
+        lin, ang = qvel[:3], qvel[3:]
+        # np.linalg.norm's own arithmetic (sqrt of the dot product) in two numpy calls, not ten:
+        # this runs after every control period of a close.
+        return max(math.sqrt(lin.dot(lin)), math.sqrt(ang.dot(ang)))
 
     def settle(self) -> SettleResult:
         """Step until the object is at rest, or `settle_max_s` runs out.
