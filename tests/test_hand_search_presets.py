@@ -34,6 +34,8 @@ def test_every_hand_search_is_a_detector_and_the_default_is_the_frozen_one() -> 
     assert DEFAULT_HAND_SEARCH == "clear-all-axes"
     assert "hand_axes" not in detector_config("gpd").to_dict()
     assert detector_config("clear-all-axes").to_dict()["hand_axes"] == (0, 1, 2)
+    # 125 samples: the default search's (issue #27); GPD's search keeps GPD's 500.
+    assert detector_config().num_samples == 125 and detector_config("gpd").num_samples == 500
 
 
 def test_an_unknown_hand_search_is_refused_with_the_choices() -> None:

@@ -14,8 +14,11 @@ HAND_SEARCHES: dict[str, dict[str, Any]] = {
     # fingers and palm 3 mm clear of the cloud (the hulls' p99 departure from the mesh), the
     # table an obstacle of the search, hands about all three axes of GPD's frame at 4 angles each
     # (as good as 8 on the tuning objects at 0.6x the detection time), and the LeNet trained on
-    # such candidates.
+    # such candidates; hands at 125 samples of the cloud, not 500 (GPD's ROS configuration): on
+    # the tuning objects as good, at a third of the detection time (issue #27;
+    # scripts/experiments/speed_variants.py, results/speed_variants*/).
     "clear-all-axes": {
+        "num_samples": 125,
         "finger_clearance_m": 0.003,
         "table_in_search": True,
         "hand_axes": (0, 1, 2),

@@ -3,8 +3,10 @@
 For each object and pose: settle, plan the scripted grasps
 (benchmark.execution.scripted_trial.plan_scripted_grasps), execute them, and read mjData.timer: the
 share of mj_step spent in collision detection (broad and narrow phase), the constraint solver and
-the rest, with the object's collision geom count and the mean number of contacts per step. Timers
-are wall clock: on a shared machine compare shares, not seconds.
+the rest, with the object's collision geom count and the mean number of contacts per step; and
+the share of the execution's wall time that is not mj_step: the IK check (the plan) and the
+Python around the steps (the executor's per-control-period work: targets, state checks, stop
+rules). Timers are wall clock: on a shared machine compare shares, not seconds.
 
     OMP_NUM_THREADS=1 MENAGERIE_ROOT=../shared/menagerie YCB_ROOT=../shared/ycb \\
         python scripts/timing/execution_profile.py --objects gelatin,mug,clamp --poses 2
@@ -43,9 +45,9 @@ def main() -> None:
 
     print(
         "| object | pose | outcome | hull geoms | contacts / step | wall s | steps | "
-        "collision | solver | rest |"
+        "collision | solver | rest | ik / wall | python / wall |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for spec in load_catalog().select(args.objects):
         built = build_object(spec)
         scene = Scene(built.mjcf_path)
@@ -67,13 +69,14 @@ def main() -> None:
             spent = {k: scene.data.timer[v].duration for k, v in TIMERS.items()}
             step = spent["step"] or float("nan")
             rest = step - spent["collision"] - spent["solver"]
+            ik = result.timings_s["ik"]
             n_hulls = len(built.hulls)
             per_step = sum(contacts) / max(1, len(contacts))
             print(
                 f"| {spec.name} | {pose_index} | {result.reason or 'success'} | {n_hulls} | "
                 f"{per_step:.1f} | {wall:.2f} | {scene.data.timer[TIMERS['step']].number} | "
                 f"{spent['collision'] / step:.0%} | {spent['solver'] / step:.0%} | "
-                f"{rest / step:.0%} |",
+                f"{rest / step:.0%} | {ik / wall:.0%} | {(wall - ik - step) / wall:.0%} |",
                 flush=True,
             )
 
