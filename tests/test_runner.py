@@ -28,7 +28,7 @@ from benchmark.results.files import read_ply
 from benchmark.results.run_folder import RunError
 from benchmark.results.trials import COLUMNS, TIMING_COLUMNS, read_trials
 from benchmark.run.config import RunConfig
-from benchmark.run.runner import run_benchmark
+from benchmark.run.runner import plan_jobs, run_benchmark
 from benchmark.viz.show import show_trials
 
 REPO = Path(__file__).resolve().parents[1]
@@ -137,6 +137,20 @@ def test_same_seed_is_deterministic_across_worker_counts(tiny_run: Path, tmp_pat
     first = _stable(read_trials(tiny_run / "trials.csv"))
     second = _stable(read_trials(tmp_path / "trials.csv"))
     pd.testing.assert_frame_equal(first, second)
+
+
+def test_the_last_objects_are_dealt_out_in_short_jobs() -> None:
+    objects = [f"o{k}" for k in range(10)]
+    wanted = {(o, p, 0, m) for o in objects for p in range(10) for m in ("a", "b")}
+    done = {("o0", 0, 0, "a")}
+    # Jobs per object: one, but the last `workers` objects' 10 poses in chunks of
+    # ceil(10 / (2 workers)) poses.
+    expected = {1: [1] * 10, 2: [1] * 8 + [4] * 2, 4: [1] * 6 + [5] * 4}
+    for workers, per_object in expected.items():
+        jobs = plan_jobs(objects, 10, ("a", "b"), 0, done, workers)
+        trials = [(j.object_id, p, 0, m) for j in jobs for p, m in j.trials()]
+        assert sorted(trials) == sorted(wanted - done)  # every trial not done, once
+        assert [sum(j.object_id == o for j in jobs) for o in objects] == per_object, workers
 
 
 def test_kill_and_resume_gives_one_row_per_trial(tiny_run: Path, tmp_path: Path) -> None:

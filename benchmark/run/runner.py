@@ -122,17 +122,22 @@ def plan_jobs(
     done: set[TrialKey],
     workers: int,
 ) -> list[Job]:
-    """Jobs of the trials not yet done: one per object, split into pose chunks when there are
-    fewer objects than workers (so every worker has work)."""
+    """Jobs of the trials not yet done, in object order: one per object (a job makes its
+    object's World once), split into pose chunks so that every worker has work and the workers
+    run out of it together. With more than one worker, each of the last `workers` objects is
+    dealt out in 2 x workers chunks: the last jobs in the queue are short, so no worker finishes
+    the last object alone while the others wait (each extra chunk costs one World, ~0.3 s).
+    A trial's row does not depend on its job (tests/test_runner.py)."""
     chunks = max(1, math.ceil(workers / max(1, len(object_ids))))
     jobs = []
-    for object_id in object_ids:
+    for k, object_id in enumerate(object_ids):
         todo = []
         for pose in range(trials):
             names = tuple(m for m in methods if (object_id, pose, seed, m) not in done)
             if names:
                 todo.append((pose, names))
-        size = max(1, math.ceil(len(todo) / chunks))
+        pieces = 2 * workers if workers > 1 and k >= len(object_ids) - workers else chunks
+        size = max(1, math.ceil(len(todo) / pieces))
         jobs += [Job(object_id, tuple(todo[i : i + size])) for i in range(0, len(todo), size)]
     return jobs
 

@@ -32,6 +32,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from benchmark.execution.executor import ExecutionConfig
 from benchmark.methods.registry import detector_config
 from benchmark.report.tables import score_auc
 from benchmark.results.trials import read_trials
@@ -61,6 +62,48 @@ METHODS = ("gpd", "gpd+completion", "gpd+oracle")
 COMMITTED_SEEDS = (0, 1)
 # Hand axes by name on the command line: the digits of GPD's hand_axes.
 AXES = {"2": (2,), "12": (1, 2), "02": (0, 2), "012": (0, 1, 2)}
+
+
+def add_tuning_arguments(parser: argparse.ArgumentParser, seed: int, poses: int) -> None:
+    """--out, --objects, --seed, --poses and --workers of an experiment on the tuning objects."""
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--objects", default=OBJECTS, help="comma-separated YCB ids")
+    parser.add_argument("--seed", type=int, default=seed, help="pose seed (not 0 or 1)")
+    parser.add_argument("--poses", type=int, default=poses)
+    parser.add_argument("--workers", type=int, default=2)
+
+
+def check_tuning_data(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse a committed table's seed, the benchmark's ten and the objects kept out."""
+    if args.seed in COMMITTED_SEEDS:
+        parser.error(f"seed {args.seed} is a committed table's: choose values on other seeds")
+    chosen = resolve_objects(args.objects)
+    inside = [s.id for s in chosen if s.in_benchmark]
+    if inside:
+        parser.error(f"{', '.join(inside)} are among the benchmark's ten: leave them out")
+    kept_out = sorted({s.id for s in chosen} & set(KEPT_OUT.split(",")))
+    if kept_out:
+        parser.error(f"{', '.join(kept_out)} are kept out of the tuning (KEPT_OUT): leave them out")
+
+
+def run_variant(
+    out: Path,
+    args: argparse.Namespace,
+    detector: DetectorConfig,
+    execution: ExecutionConfig | None = None,
+) -> None:
+    """One variant's `bench run` (run_benchmark) of METHODS into out, resumable."""
+    config = RunConfig(
+        objects=args.objects,
+        trials=args.poses,
+        methods=METHODS,
+        seed=args.seed,
+        workers=args.workers,
+        save_artifacts=False,
+        detector=detector,
+        execution=execution or ExecutionConfig(),
+    )
+    run_benchmark(out, config, progress=True)
 
 
 def variant_name(clearance_mm: float, table: str, axes: str, orientations: int = 8) -> str:
@@ -130,10 +173,7 @@ def _table(out: Path, names: list[str], command: str, args: argparse.Namespace) 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--objects", default=OBJECTS, help="comma-separated YCB ids")
-    parser.add_argument("--seed", type=int, default=7, help="pose seed (not 0 or 1)")
-    parser.add_argument("--poses", type=int, default=5)
+    add_tuning_arguments(parser, seed=7, poses=5)
     parser.add_argument("--clearances-mm", type=float, nargs="+", default=[0.0, 3.0])
     parser.add_argument(
         "--tables", nargs="+", choices=("after", "search"), default=["after", "search"]
@@ -151,17 +191,8 @@ def main() -> None:
         default=None,
         help="run only these variant names of the grid (the table lists every finished one)",
     )
-    parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    if args.seed in COMMITTED_SEEDS:
-        parser.error(f"seed {args.seed} is a committed table's: choose values on other seeds")
-    chosen = resolve_objects(args.objects)
-    inside = [s.id for s in chosen if s.in_benchmark]
-    if inside:
-        parser.error(f"{', '.join(inside)} are among the benchmark's ten: leave them out")
-    kept_out = sorted({s.id for s in chosen} & set(KEPT_OUT.split(",")))
-    if kept_out:
-        parser.error(f"{', '.join(kept_out)} are kept out of the tuning (KEPT_OUT): leave them out")
+    check_tuning_data(parser, args)
     grid = variants(
         args.clearances_mm, args.tables, args.axes, tuple(args.orientations), args.classifier
     )
@@ -172,16 +203,7 @@ def main() -> None:
         grid = {name: grid[name] for name in args.only}
     for name, detector in grid.items():
         print(f"--- {name}", flush=True)
-        config = RunConfig(
-            objects=args.objects,
-            trials=args.poses,
-            methods=METHODS,
-            seed=args.seed,
-            workers=args.workers,
-            save_artifacts=False,
-            detector=detector,
-        )
-        run_benchmark(args.out / name, config, progress=True)
+        run_variant(args.out / name, args, detector)
     command = shlex.join(
         ["python", "-m", "scripts.experiments.hand_search_variants", *sys.argv[1:]]
     )

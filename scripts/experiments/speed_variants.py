@@ -39,10 +39,13 @@ import pandas as pd
 from benchmark.execution.executor import ExecutionConfig
 from benchmark.methods.registry import detector_config
 from benchmark.results.trials import KEY_COLUMNS, read_trials
-from benchmark.run.config import RunConfig
-from benchmark.run.runner import run_benchmark
 from grasping.detector import DetectorConfig
-from scripts.experiments.hand_search_variants import COMMITTED_SEEDS, METHODS, OBJECTS
+from scripts.experiments.hand_search_variants import (
+    METHODS,
+    add_tuning_arguments,
+    check_tuning_data,
+    run_variant,
+)
 
 
 def variants(
@@ -105,31 +108,16 @@ def _table(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--objects", default=OBJECTS, help="comma-separated YCB ids")
-    parser.add_argument("--seed", type=int, default=8, help="pose seed (not 0 or 1)")
-    parser.add_argument("--poses", type=int, default=3)
+    add_tuning_arguments(parser, seed=8, poses=3)
     parser.add_argument(
         "--samples", type=int, nargs="+", default=[500, 125], help="the first: the reference"
     )
     parser.add_argument("--joint-speeds", type=float, nargs="*", default=[])
-    parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    if args.seed in COMMITTED_SEEDS:
-        parser.error(f"seed {args.seed} is a committed table's: choose values on other seeds")
+    check_tuning_data(parser, args)
     for name, (detector, execution) in variants(args.samples, args.joint_speeds).items():
         print(f"--- {name}", flush=True)
-        config = RunConfig(
-            objects=args.objects,
-            trials=args.poses,
-            methods=METHODS,
-            seed=args.seed,
-            workers=args.workers,
-            save_artifacts=False,
-            detector=detector,
-            execution=execution,
-        )
-        run_benchmark(args.out / name, config, progress=False)
+        run_variant(args.out / name, args, detector, execution)
     command = shlex.join(["python", "-m", "scripts.experiments.speed_variants", *sys.argv[1:]])
     reference = f"samples{args.samples[0]}"
     finished = [reference] + sorted(

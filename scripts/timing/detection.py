@@ -7,7 +7,7 @@ Run (with MENAGERIE_ROOT, YCB_ROOT and MUJOCO_GL=egl set):
 Clouds: for each benchmark object (--objects, default the ten) and pose 0..K-1 of --seed, the
 segmented partial cloud, as the benchmark sees it (benchmark.sim.views.benchmark_views).
 Detector: the benchmark's own settings (benchmark.methods.detector_config(): the default hand
-search and its LeNet, the table plane) with --samples samples and the CNN in --dtype.
+search, its sample count (or --samples) and its LeNet, the table plane) with the CNN in --dtype.
 Setups "TxW": T torch threads and W worker processes (DetectorConfig.workers: the samples are
 dealt out to W processes that search and score their hands; numpy holds the GIL, so threads
 would not help). 1x1 is how the benchmark's worker processes run; on 2 cores, 1x2 gives the
@@ -63,7 +63,7 @@ def _parse() -> argparse.Namespace:
     parser.add_argument("--poses", type=int, default=1, help="poses 0..K-1 of each object")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--objects", default="all", help="catalogue selector (all: the ten)")
-    parser.add_argument("--samples", type=int, default=500)
+    parser.add_argument("--samples", type=int, default=None, help="default: the search's own")
     parser.add_argument(
         "--setups",
         type=_setup,
@@ -115,7 +115,9 @@ def main() -> None:
     from benchmark.methods.registry import detector_config
     from grasping.detector import detect
 
-    base = dataclasses.replace(detector_config(), num_samples=args.samples, cnn_dtype=args.dtype)
+    base = dataclasses.replace(detector_config(), cnn_dtype=args.dtype)
+    if args.samples is not None:
+        base = dataclasses.replace(base, num_samples=args.samples)
     if args.image_batch is not None:
         base = dataclasses.replace(base, image_batch=args.image_batch)
     if base.scorer != "cnn":
