@@ -13,28 +13,24 @@ _CLEAR_ALL_AXES: dict[str, Any] = {
     "table_in_search": True,
     "hand_axes": (0, 1, 2),
 }
+# Issue #26's choice, chosen off the tables: 4 angles per axis (as good as 8 on the tuning objects
+# at 0.6x the detection time) and the LeNet trained on such candidates, at GPD's 500 samples.
+_CLEAR_ALL_AXES_4 = {
+    **_CLEAR_ALL_AXES,
+    "num_orientations": 4,
+    "classifier_weights": "lenet15_small_ycb_sim_clear.pt",
+}
 HAND_SEARCHES: dict[str, dict[str, Any]] = {
     # GPD's search: a finger may touch the cloud, the table drops hands after they are deepened,
     # hands turn about the curvature axis; the first LeNet. The tables' detector before #26.
     "gpd": {},
-    # The default, chosen off the tables: issue #26's search at 4 angles per axis (as good as 8
-    # on the tuning objects at 0.6x the detection time) with the LeNet trained on such
-    # candidates, and hands at 125 samples of the cloud instead of GPD's 500: as good on the
-    # tuning objects at a third of the detection time (issue #27;
+    # The default: issue #26's choice with hands at 125 samples of the cloud instead of 500, as
+    # good on the tuning objects at a third of the detection time (issue #27;
     # scripts/experiments/speed_variants.py, results/speed_variants*/).
-    "clear-all-axes": {
-        **_CLEAR_ALL_AXES,
-        "num_orientations": 4,
-        "classifier_weights": "lenet15_small_ycb_sim_clear.pt",
-        "num_samples": 125,
-    },
-    # The same at GPD's 500 samples: the detector of issue #26's tables (git show bc28408),
-    # where completion gained more over the partial view (docs/results.md).
-    "clear-all-axes-500-samples": {
-        **_CLEAR_ALL_AXES,
-        "num_orientations": 4,
-        "classifier_weights": "lenet15_small_ycb_sim_clear.pt",
-    },
+    "clear-all-axes": {**_CLEAR_ALL_AXES_4, "num_samples": 125},
+    # Issue #26's choice itself: the detector of issue #26's tables (git show bc28408), where
+    # completion gained more over the partial view (docs/results.md).
+    "clear-all-axes-500-samples": dict(_CLEAR_ALL_AXES_4),
     # Issue #26's candidates at GPD's 8 angles per axis (a superset of the 4): what the default's
     # LeNet learned (bench classifier generate --hand-search clear-all-axes-8;
     # grasping/weights/README.md).
