@@ -13,8 +13,8 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from completion.config import CompletionConfig
-from completion.model import CompletionNet
+from completion.model import CompletionNetwork
+from completion.networks import build_network, checkpoint_config
 from completion.normalize import fit_partial
 from completion.pointops import farthest_point_sample_np
 from completion.training import load_checkpoint
@@ -84,9 +84,10 @@ class NetworkCompleter:
     7/6).
     """
 
-    def __init__(self, model: CompletionNet, min_points: int = 64, seed: int = 0) -> None:
-        if min_points < model.cfg.graph_k:
-            raise ValueError(f"min_points must be >= {model.cfg.graph_k}, got {min_points}")
+    def __init__(self, model: CompletionNetwork, min_points: int = 64, seed: int = 0) -> None:
+        needed = model.cfg.min_input_points
+        if min_points < needed:
+            raise ValueError(f"min_points must be >= {needed}, got {min_points}")
         self.model = model.eval()
         self.min_points = min_points
         self.seed = seed
@@ -95,9 +96,10 @@ class NetworkCompleter:
     def from_checkpoint(
         cls, path: str | Path, min_points: int = 64, seed: int = 0
     ) -> NetworkCompleter:
-        """Load a checkpoint written by completion.training (model weights + config)."""
+        """Load a checkpoint written by completion.training (model weights + config) of any
+        architecture of completion.networks."""
         ckpt = load_checkpoint(path)
-        model = CompletionNet(CompletionConfig.from_dict(ckpt["config"]))
+        model = build_network(checkpoint_config(ckpt))
         model.load_state_dict(ckpt["model"])
         return cls(model, min_points, seed)
 

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
+
+C = TypeVar("C")
 
 # Table II of the paper: A baseline PoinTr, B + skip connections, C + offset-attention, D both.
 VARIANTS: dict[str, tuple[bool, bool]] = {
@@ -113,9 +115,20 @@ class CompletionConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> CompletionConfig:
         """Inverse of `to_dict` (JSON turns tuples into lists)."""
-        fields = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - fields
-        if unknown:
-            raise ValueError(f"unknown CompletionConfig fields {sorted(unknown)}")
-        kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
-        return cls(**kwargs)
+        return config_from_dict(cls, d)
+
+    @property
+    def min_input_points(self) -> int:
+        """The fewest distinct observed points a completion needs (the kNN graphs' k)."""
+        return self.graph_k
+
+
+def config_from_dict(cls: type[C], d: dict[str, Any]) -> C:
+    """A frozen config dataclass `cls` from its `dataclasses.asdict` form (JSON turns tuples into
+    lists); an unknown field is a ValueError naming it."""
+    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = set(d) - fields
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} fields {sorted(unknown)}")
+    kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+    return cls(**kwargs)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import torch
 import torch.nn.functional as F
@@ -34,6 +35,8 @@ from completion.pointops import farthest_point_sample, gather_points, knn
 __all__ = [
     "CompletionConfig",
     "CompletionNet",
+    "CompletionNetwork",
+    "NetworkConfig",
     "CompletionOutput",
     "ParameterCount",
     "count_parameters",
@@ -42,8 +45,30 @@ __all__ = [
 
 @dataclass
 class CompletionOutput:
-    coarse: torch.Tensor
+    """coarse (B, C, 3): the coarse stage's points, None for a network without one (FoldingNet);
+    dense (B, n_predicted + N, 3): the prediction followed by the input."""
+
+    coarse: torch.Tensor | None
     dense: torch.Tensor
+
+
+class NetworkConfig(Protocol):
+    """What the pipeline needs of any completion architecture's config (completion.networks)."""
+
+    @property
+    def n_input(self) -> int: ...
+    @property
+    def n_predicted(self) -> int: ...
+    @property
+    def min_input_points(self) -> int: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+
+class CompletionNetwork(nn.Module):
+    """Base of every completion network: `cfg` is its config; forward(partial (B, N, 3)) ->
+    CompletionOutput."""
+
+    cfg: NetworkConfig
 
 
 @dataclass(frozen=True)
@@ -241,44 +266,65 @@ class DecoderBlock(nn.Module):
 
 
 class Folding(nn.Module):
-    """FoldingNet: per query feature (B, M, C), fold a rows x cols grid in [-1, 1]^2 into 3-D
-    offsets (B, M, G, 3) with two MLPs (C+2)->H->H/2->3 and (C+3)->H->H/2->3 (BatchNorm + ReLU).
+    """FoldingNet: per query feature (B, M, C), fold a rows x cols grid in [-e, e]^2 (e =
+    `extent`) into 3-D offsets (B, M, G, 3) with two MLPs (C+2)->H->H2->3 and (C+3)->H->H2->3
+    (BatchNorm + ReLU; H2 = H/2 unless given), or with the first one only (folds=1, PCN's fine
+    decoder).
 
     The first layer of each MLP is split into a per-query and a per-grid-point term (the same
     affine map as a Linear on the concatenation) so the C-wide part runs once per query, not once
     per point.
     """
 
-    def __init__(self, dim: int, grid: tuple[int, int], hidden: int) -> None:
+    def __init__(
+        self,
+        dim: int,
+        grid: tuple[int, int],
+        hidden: int,
+        hidden2: int | None = None,
+        folds: int = 2,
+        extent: float = 1.0,
+    ) -> None:
         super().__init__()
+        if folds not in (1, 2):
+            raise ValueError(f"folds must be 1 or 2, got {folds}")
         rows, cols = grid
         u, v = torch.meshgrid(
-            torch.linspace(-1.0, 1.0, rows), torch.linspace(-1.0, 1.0, cols), indexing="ij"
+            torch.linspace(-extent, extent, rows),
+            torch.linspace(-extent, extent, cols),
+            indexing="ij",
         )
         self.register_buffer("seed", torch.stack([u, v], dim=-1).reshape(-1, 2), persistent=False)
+        h2 = hidden // 2 if hidden2 is None else hidden2
         self.feat1, self.seed1 = nn.Linear(dim, hidden), nn.Linear(2, hidden, bias=False)
-        self.feat2, self.seed2 = nn.Linear(dim, hidden), nn.Linear(3, hidden, bias=False)
-        self.tail1, self.tail2 = self._tail(hidden), self._tail(hidden)
+        self.tail1 = self._tail(hidden, h2)
+        self.feat2 = nn.Linear(dim, hidden) if folds == 2 else None
+        self.seed2 = nn.Linear(3, hidden, bias=False) if folds == 2 else None
+        self.tail2 = self._tail(hidden, h2) if folds == 2 else None
 
     @staticmethod
-    def _tail(hidden: int) -> nn.Sequential:
+    def _tail(hidden: int, hidden2: int) -> nn.Sequential:
         return nn.Sequential(
             TokenBatchNorm(hidden),
             nn.ReLU(),
-            nn.Linear(hidden, hidden // 2),
-            TokenBatchNorm(hidden // 2),
+            nn.Linear(hidden, hidden2),
+            TokenBatchNorm(hidden2),
             nn.ReLU(),
-            nn.Linear(hidden // 2, 3),
+            nn.Linear(hidden2, 3),
         )
 
     def forward(self, feat: torch.Tensor) -> torch.Tensor:
         f1 = self.feat1(feat).unsqueeze(2)  # B, M, 1, H
         fold1 = self.tail1(f1 + self.seed1(self.seed))  # B, M, G, 3
+        if self.feat2 is None or self.seed2 is None or self.tail2 is None:
+            return fold1
         return self.tail2(self.feat2(feat).unsqueeze(2) + self.seed2(fold1))
 
 
-class CompletionNet(nn.Module):
+class CompletionNet(CompletionNetwork):
     """See the module docstring. forward(partial (B, N, 3)) -> CompletionOutput."""
+
+    cfg: CompletionConfig
 
     def __init__(self, cfg: CompletionConfig) -> None:
         super().__init__()
@@ -358,7 +404,7 @@ def _init_weights(m: nn.Module) -> None:
             nn.init.zeros_(m.bias)
 
 
-def count_parameters(model: CompletionNet) -> ParameterCount:
+def count_parameters(model: CompletionNetwork) -> ParameterCount:
     """Stored parameters, and those that receive a gradient in one forward/backward pass (in use).
 
     The probe runs on a copy, so `model` (weights, BatchNorm statistics, grads) is left untouched.
@@ -366,7 +412,8 @@ def count_parameters(model: CompletionNet) -> ParameterCount:
     probe_model = copy.deepcopy(model).train()
     probe = torch.randn(2, model.cfg.n_input, 3, generator=torch.Generator().manual_seed(0))
     out = probe_model(probe)
-    (out.coarse.sum() + out.dense.sum()).backward()
+    coarse = out.coarse.sum() if out.coarse is not None else 0.0
+    (coarse + out.dense.sum()).backward()
     params = list(probe_model.parameters())
     in_use = sum(p.numel() for p in params if p.grad is not None)
     return ParameterCount(stored=sum(p.numel() for p in params), in_use=in_use)

@@ -32,11 +32,19 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, Dataset, RandomSampler
 
-from completion.config import CompletionConfig
-from completion.model import CompletionNet, CompletionOutput
+from completion.model import CompletionNetwork, CompletionOutput
+from completion.networks import (
+    NetworkConfig,
+    architecture_of,
+    build_network,
+    checkpoint_config,
+)
+from completion.normalize import GtNormMode
 from completion.pointops import ChamferKind, chamfer_distance
 
 CHECKPOINT = "checkpoint.pt"
+# The length of the published recipe, over which its lr and BatchNorm schedules are written.
+PUBLISHED_EPOCHS = 200
 LOG_FIELDS = [
     "epoch",
     "lr",
@@ -63,6 +71,11 @@ class TrainConfig:
     bn_decay_epochs: float = 21.0
     bn_momentum_min: float = 0.01
     loss_kind: ChamferKind = "l1"
+    # The GT's normalisation (Table III): "paper" = the partial's T_p, S_p; "baseline" = its own.
+    norm_mode: GtNormMode = "paper"
+    # Epochs of the published schedules (lr and BatchNorm momentum, written per epoch for a
+    # 200-epoch run) that one training epoch advances: 200 / N runs them in full over N epochs.
+    schedule_scale: float = 1.0
     # A model.pt (completion.training_job.export_checkpoint) whose weights start the run instead of
     # random ones: fine-tuning. The optimiser and schedules start fresh.
     init_weights: str | None = None
@@ -70,13 +83,14 @@ class TrainConfig:
 
 def lr_factor(epoch: int, tc: TrainConfig) -> float:
     """Multiplier of the base lr during `epoch` (0-based)."""
-    return max(tc.lr_decay ** (epoch / tc.lr_decay_epochs), tc.lr_min_factor)
+    return max(tc.lr_decay ** (epoch * tc.schedule_scale / tc.lr_decay_epochs), tc.lr_min_factor)
 
 
 def bn_momentum(epoch: int, tc: TrainConfig) -> float:
     """torch BatchNorm momentum (weight of the new batch) during `epoch`; see the module
     docstring."""
-    return max(tc.bn_momentum * tc.bn_decay ** (epoch / tc.bn_decay_epochs), tc.bn_momentum_min)
+    decay = tc.bn_decay ** (epoch * tc.schedule_scale / tc.bn_decay_epochs)
+    return max(tc.bn_momentum * decay, tc.bn_momentum_min)
 
 
 def set_bn_momentum(model: nn.Module, momentum: float) -> None:
@@ -88,30 +102,33 @@ def set_bn_momentum(model: nn.Module, momentum: float) -> None:
 def completion_loss(
     out: CompletionOutput, gt: torch.Tensor, kind: ChamferKind = "l1"
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(total, coarse, dense) batch-mean Chamfer losses against gt (B, M, 3)."""
-    coarse = chamfer_distance(out.coarse, gt, kind).mean()
+    """(total, coarse, dense) batch-mean Chamfer losses against gt (B, M, 3); a network without a
+    coarse stage (FoldingNet) has a coarse loss of 0."""
     dense = chamfer_distance(out.dense, gt, kind).mean()
+    if out.coarse is None:
+        return dense, torch.zeros_like(dense), dense
+    coarse = chamfer_distance(out.coarse, gt, kind).mean()
     return coarse + dense, coarse, dense
 
 
 @dataclass
 class TrainState:
-    model: CompletionNet
+    model: CompletionNetwork
     optimizer: torch.optim.Optimizer
     scheduler: torch.optim.lr_scheduler.LambdaLR
     epoch: int  # completed epochs
 
 
 def make_state(
-    config: CompletionConfig, tc: TrainConfig, seed: int, device: str = "cpu"
+    config: NetworkConfig, tc: TrainConfig, seed: int, device: str = "cpu"
 ) -> TrainState:
     """Fresh model (weights from `seed`, drawn on the CPU, then moved to `device`), AdamW and the
     lr schedule."""
     torch.manual_seed(seed)
-    model = CompletionNet(config)
+    model = build_network(config)
     if tc.init_weights is not None:
         init = load_checkpoint(tc.init_weights)
-        if CompletionConfig.from_dict(init["config"]) != config:
+        if checkpoint_config(init) != config:
             raise ValueError(f"init weights {tc.init_weights} are of another network config")
         # Exported weights are fp16 (train_run.export_checkpoint): back to fp32, counters as is.
         weights = init["model"].items()
@@ -129,6 +146,7 @@ def save_checkpoint(path: Path, state: TrainState, tc: TrainConfig, seed: int) -
         "optimizer": state.optimizer.state_dict(),
         "scheduler": state.scheduler.state_dict(),
         "epoch": state.epoch,
+        "architecture": architecture_of(state.model.cfg),
         "config": state.model.cfg.to_dict(),
         "train_config": dataclasses.asdict(tc),
         "seed": seed,
@@ -140,15 +158,15 @@ def save_checkpoint(path: Path, state: TrainState, tc: TrainConfig, seed: int) -
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """The raw checkpoint dict (CPU tensors); `config` stays a dict (CompletionConfig.from_dict)."""
+    """The raw checkpoint dict (CPU tensors); `config` stays a dict (networks.checkpoint_config)."""
     return torch.load(Path(path), map_location="cpu", weights_only=False)
 
 
 def _resume(
-    path: Path, config: CompletionConfig, tc: TrainConfig, seed: int, device: str
+    path: Path, config: NetworkConfig, tc: TrainConfig, seed: int, device: str
 ) -> TrainState:
     ckpt = load_checkpoint(path)
-    saved = CompletionConfig.from_dict(ckpt["config"])
+    saved = checkpoint_config(ckpt)
     if saved != config or ckpt["train_config"] != dataclasses.asdict(tc) or ckpt["seed"] != seed:
         raise ValueError(
             f"{path} was written with a different config, train config or seed: use another "
@@ -250,7 +268,7 @@ def plot_loss_curve(rows: list[dict[str, float]], path: Path) -> None:
 
 def train(
     dataset: Dataset,
-    config: CompletionConfig,
+    config: NetworkConfig,
     out_dir: str | Path,
     epochs: int,
     batch_size: int,
@@ -258,7 +276,7 @@ def train(
     resume: bool = True,
     train_config: TrainConfig | None = None,
     device: str = "cpu",
-) -> CompletionNet:
+) -> CompletionNetwork:
     """Train until `epochs` epochs are complete in total; returns the model (in eval mode).
 
     `dataset` yields (partial (n_input, 3), gt (M, 3)) float32 tensors ALREADY in the partial's

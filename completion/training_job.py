@@ -18,8 +18,8 @@ from pathlib import Path
 import torch
 from torch.utils.data import ConcatDataset, Dataset
 
-from completion.config import CompletionConfig
 from completion.dataset import NpzShardDataset
+from completion.networks import NetworkConfig
 from completion.normalize import GtNormMode
 from completion.training import CHECKPOINT, TrainConfig, load_checkpoint, train
 
@@ -58,6 +58,7 @@ def export_checkpoint(run_dir: Path, data_dirs: Sequence[Path], out_dir: Path) -
     out_dir.mkdir(parents=True, exist_ok=True)
     payload = {
         "model": {k: v.half() if v.is_floating_point() else v for k, v in ckpt["model"].items()},
+        "architecture": ckpt.get("architecture", "3dsgrasp"),
         "config": ckpt["config"],
         "train_config": ckpt["train_config"],
         "epoch": ckpt["epoch"],
@@ -80,11 +81,10 @@ def export_checkpoint(run_dir: Path, data_dirs: Sequence[Path], out_dir: Path) -
 def run_training(
     data_dirs: Sequence[Path],
     out_dir: Path,
-    config: CompletionConfig,
+    config: NetworkConfig,
     epochs: int,
     batch_size: int,
     seed: int,
-    norm_mode: GtNormMode = "paper",
     time_budget_min: float | None = None,
     export_dir: Path | None = None,
     log: Callable[[str], None] = print,
@@ -94,8 +94,9 @@ def run_training(
     """Train on the train-split folders `data_dirs` until `epochs` epochs are done in total (or the
     time budget, minutes, ends the run); checkpoint and log.csv in `out_dir`. Returns the exported
     model.pt when `export_dir` is given, else None. `log` gets one progress line per epoch."""
+    tc = train_config or TrainConfig()
     dataset: ConcatDataset[tuple[torch.Tensor, torch.Tensor]] = ConcatDataset(
-        [InMemoryPairs(d, norm_mode) for d in data_dirs]
+        [InMemoryPairs(d, tc.norm_mode) for d in data_dirs]
     )
     log(f"{len(dataset)} training pairs from {[str(d) for d in data_dirs]}")
     start = last = time.perf_counter()
@@ -110,7 +111,7 @@ def run_training(
             batch_size,
             seed,
             resume=True,
-            train_config=train_config,
+            train_config=tc,
             device=device,
         )
         now = time.perf_counter()

@@ -58,8 +58,19 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of the train step (see completion/training_job.py)."""
     parser.add_argument("--data", type=Path, nargs="+", required=True, help="train split folders")
     parser.add_argument("--out", type=Path, required=True, help="run folder (checkpoint, log)")
-    parser.add_argument("--config", choices=["small", "paper"], required=True)
-    parser.add_argument("--variant", choices=["A", "B", "C", "D"], required=True)
+    parser.add_argument(
+        "--arch",
+        choices=["3dsgrasp", "pcn", "foldingnet"],
+        default="3dsgrasp",
+        help="network (completion/networks.py; default 3dsgrasp)",
+    )
+    parser.add_argument("--config", choices=["small", "paper"], required=True, help="its size")
+    parser.add_argument(
+        "--variant",
+        choices=["A", "B", "C", "D"],
+        default=None,
+        help="3dsgrasp only: Table II's A (PoinTr-like) .. D (3DSGrasp, the default)",
+    )
     parser.add_argument("--epochs", type=positive_int, required=True, help="in total (resumable)")
     parser.add_argument("--batch-size", type=positive_int, required=True)
     parser.add_argument("--seed", type=int, required=True)
@@ -74,6 +85,13 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--loss", choices=["l1", "l2"], default="l1", help="Chamfer kind")
     parser.add_argument("--lr", type=float, default=5e-4, help="base learning rate (AdamW)")
+    parser.add_argument(
+        "--schedule-epochs",
+        type=positive_int,
+        default=None,
+        help="run the published 200-epoch lr and BatchNorm schedules over this many epochs "
+        "(default: epoch for epoch, as published)",
+    )
     parser.add_argument("--export", type=Path, default=None, help="write the small checkpoint")
     parser.add_argument(
         "--device", default="cpu", help="torch device of the model and batches (cpu, cuda, ...)"
@@ -103,22 +121,32 @@ def run_train(args: argparse.Namespace) -> int:
         require_dataset(folder, "--data takes train split folders (e.g. DATA/train)")
     import torch
 
-    from completion.config import CompletionConfig
-    from completion.training import TrainConfig
+    from completion.networks import network_config
+    from completion.training import PUBLISHED_EPOCHS, TrainConfig
     from completion.training_job import run_training
 
     _check_device(torch, args.device)
+    if args.variant is not None and args.arch != "3dsgrasp":
+        raise CompletionInputError(
+            f"--variant is a 3dsgrasp switch (Table II); --arch {args.arch} has none: drop it"
+        )
     init = None if args.init_weights is None else str(args.init_weights)
-    train_config = TrainConfig(lr=args.lr, loss_kind=args.loss, init_weights=init)
+    scale = 1.0 if args.schedule_epochs is None else PUBLISHED_EPOCHS / args.schedule_epochs
+    train_config = TrainConfig(
+        lr=args.lr,
+        loss_kind=args.loss,
+        init_weights=init,
+        norm_mode=args.norm_mode,
+        schedule_scale=scale,
+    )
     torch.set_num_threads(args.threads)
     exported = run_training(
         args.data,
         args.out,
-        getattr(CompletionConfig, args.config)(args.variant),
+        network_config(args.arch, args.config, args.variant),
         args.epochs,
         args.batch_size,
         args.seed,
-        norm_mode=args.norm_mode,
         time_budget_min=args.time_budget_min,
         export_dir=args.export,
         log=lambda line: print(line, flush=True),

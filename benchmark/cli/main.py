@@ -16,6 +16,7 @@ from assets.ycb.cli import add_subcommands as add_asset_subcommands
 from benchmark.cli.classifier import add_subcommands as add_classifier_subcommands
 from benchmark.cli.completion import add_subcommands as add_completion_subcommands
 from benchmark.cli.detect import add_detect
+from benchmark.cli.leaderboard import add_leaderboard
 from benchmark.cli.objects import add_objects
 from benchmark.cli.run import add_check, add_pool, add_run
 from benchmark.cli.scene import add_grasp, add_scene
@@ -41,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_pool(sub)
     add_check(sub)
     add_sweep(sub)
+    add_leaderboard(sub)
     completion = sub.add_parser("completion", help="completion network: data, training, Table I")
     add_completion_subcommands(completion.add_subparsers(dest="completion_command", required=True))
     classifier = sub.add_parser("classifier", help="grasp classifier (LeNet): data, training, eval")

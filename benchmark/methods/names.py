@@ -5,6 +5,7 @@ readers of a run folder), and the keys the registry in benchmark.methods.registr
 import re
 
 from assets.errors import UserError
+from completion.leaderboard import load_plan
 
 
 class MethodError(UserError, ValueError):
@@ -21,6 +22,8 @@ BUILTIN_METHODS: tuple[str, ...] = (
     "gpd+oracle+aware",
     "gpd+mirror",
     "gpd+completion+carve",
+    # The completion leaderboard's networks (completion/checkpoints/leaderboard/plan.toml).
+    *(network.method for network in load_plan().networks),
 )
 # Oracles also come with any noise and surface: gpd+oracle@<sigma>mm, -hulls, +aware.
 ORACLE_PATTERN = "gpd+oracle[-hulls][@<sigma>mm][+aware]"

@@ -67,6 +67,7 @@ from benchmark.methods.names import (
 from benchmark.sim.ground_truth import Surface
 from benchmark.sim.scene import SceneConfig
 from completion.completer import CHECKPOINTS_DIR, Completer, CompletionResult, sample_input
+from completion.leaderboard import load_plan
 from completion.visibility import CarvedCompleter, CarveSettings, DepthView
 from grasping.detector import Detector, DetectorConfig, GPDDetector
 from grasping.hand import ArmBody
@@ -366,6 +367,16 @@ def _builtin(detector: DetectorConfig | None = None) -> dict[str, Method]:
             {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),
     }
+    for network in load_plan().networks:
+        registry[network.method] = Method(
+            network.method,
+            default_detector,
+            network_completer_factory(network.checkpoint()),
+            f"GPD on the merged cloud of the leaderboard's {network.name} ({network.arch}"
+            + (f" {network.variant}" if network.variant else "")
+            + f", {network.norm_mode} normalisation)",
+            {str(network.checkpoint()): "bench leaderboard commands (its train line)"},
+        )
     if tuple(registry) != BUILTIN_METHODS:
         raise RuntimeError("benchmark.methods.names.BUILTIN_METHODS must list the registry's keys")
     return registry

@@ -32,7 +32,7 @@ from completion.completer import NetworkCompleter
 from completion.config import CompletionConfig
 from completion.model import CompletionNet
 from completion.pointops import chamfer_distance
-from completion.training import CHECKPOINT
+from completion.training import CHECKPOINT, TrainConfig
 from completion.training_job import InMemoryPairs, run_training
 
 RUNS = (
@@ -78,7 +78,7 @@ def main() -> None:
             args.epochs,
             args.batch_size,
             args.seed,
-            norm_mode=norm,
+            train_config=TrainConfig(norm_mode=norm),
             log=lambda line, tag=f"[{variant} {norm}]": print(tag, line, flush=True),
         )
         model = NetworkCompleter.from_checkpoint(run_dir / CHECKPOINT).model

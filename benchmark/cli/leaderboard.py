@@ -1,0 +1,81 @@
+"""`bench leaderboard`: the completion leaderboard (completion/leaderboard.py's plan).
+
+`commands` prints every command that makes it, in order: the data, each network's training and
+export, its accuracy on the held-out views, the references' accuracy, the `bench run` folders.
+`table` writes the leaderboard from what those left (benchmark/report/leaderboard.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from pathlib import Path
+
+from assets.paths import cache_dir
+from benchmark.cli.flags import Subparsers
+
+ACCURACY_OUT = Path("results/completion/leaderboard")
+
+
+def add_leaderboard(sub: Subparsers) -> None:
+    parser = sub.add_parser(
+        "leaderboard", help="completion leaderboard: the commands that make it, its table"
+    )
+    steps = parser.add_subparsers(dest="leaderboard_command", required=True)
+    commands = steps.add_parser("commands", help="print every command of the leaderboard")
+    commands.add_argument(
+        "--data-root",
+        type=Path,
+        default=None,
+        help="folder of the generated views (default ~/.cache/sim3dsgrasp/completion_data)",
+    )
+    commands.add_argument(
+        "--runs-root",
+        type=Path,
+        default=None,
+        help="folder of the training runs (default ~/.cache/sim3dsgrasp/completion_runs)",
+    )
+    commands.set_defaults(func=_cmd_commands)
+
+
+def _cmd_commands(args: argparse.Namespace) -> int:
+    from benchmark.data.completion import completion_objects
+    from completion.leaderboard import (
+        data_dirs,
+        eval_command,
+        generate_command,
+        load_plan,
+        run_commands,
+        train_command,
+    )
+
+    plan = load_plan()
+    data_root = args.data_root or cache_dir().parent / "completion_data"
+    runs_root = args.runs_root or cache_dir().parent / "completion_runs"
+    objects = [spec.id for spec in completion_objects()]
+    print("# 1. data: one process per half (they can run in parallel)")
+    for half in range(plan.data.halves):
+        print(generate_command(plan, half, objects, data_root))
+    print("# 2. training (resumable: rerun a line after an interruption) and accuracy")
+    for net in plan.networks:
+        for seed in net.seeds:
+            print(train_command(plan, net, seed, data_root, runs_root))
+            print(eval_command(plan, net, seed, data_root, ACCURACY_OUT))
+    print("# 3. the references' accuracy")
+    reference = [
+        "bench", "completion", "eval", "rows",
+        "--data", *[str(d) for d in data_dirs(data_root, plan)],
+        "--splits", "holdout_views,holdout_models",
+    ]  # fmt: skip
+    print(shlex.join([*reference, "--methods", "none,mirror", "--out", f"{ACCURACY_OUT}/none"]))
+    shipped = "completion/checkpoints/small_bench/model.pt"
+    print(
+        shlex.join(
+            [*reference, "--methods", "network", "--checkpoint", shipped]
+            + ["--out", f"{ACCURACY_OUT}/completion"]
+        )
+    )
+    print("# 4. grasp success: every method on the same scenes")
+    for line in run_commands(plan):
+        print(line)
+    return 0
