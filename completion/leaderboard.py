@@ -109,10 +109,11 @@ def load_plan(path: Path = PLAN_FILE) -> Plan:
             )
             for n in raw["networks"]
         )
-        bench = {k: tuple(v) if isinstance(v, list) else v for k, v in raw["benchmark"].items()}
-        plan = Plan(
-            DataPlan(**raw["data"]), Budget(**raw["budget"]), networks, BenchmarkPlan(**bench)
+        b = raw["benchmark"]
+        bench = BenchmarkPlan(
+            tuple(b["ten_seeds"]), tuple(b["ycb_seeds"]), tuple(b["references"]), b["out"]
         )
+        plan = Plan(DataPlan(**raw["data"]), Budget(**raw["budget"]), networks, bench)
     except (KeyError, TypeError) as exc:
         raise ValueError(f"{path}: not a leaderboard plan ({type(exc).__name__}: {exc})") from None
     names = [n.name for n in networks]

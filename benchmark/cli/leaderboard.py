@@ -15,6 +15,15 @@ from assets.paths import cache_dir
 from benchmark.cli.flags import Subparsers
 
 ACCURACY_OUT = Path("results/completion/leaderboard")
+LEADERBOARD_OUT = Path("results/leaderboard")
+# Where each reference method's accuracy rows are: (folder under ACCURACY_OUT, method in the
+# rows files), as `commands` writes them; the others (oracles, carving, the extrude plug-in)
+# are not evaluated on the views (their accuracy is in their trials).
+REFERENCE_ACCURACY = {
+    "gpd": ("none", "none"),
+    "gpd+mirror": ("none", "mirror"),
+    "gpd+completion": ("completion", "network"),
+}
 
 
 def add_leaderboard(sub: Subparsers) -> None:
@@ -36,6 +45,26 @@ def add_leaderboard(sub: Subparsers) -> None:
         help="folder of the training runs (default ~/.cache/sim3dsgrasp/completion_runs)",
     )
     commands.set_defaults(func=_cmd_commands)
+    table = steps.add_parser(
+        "table", help="results/leaderboard/leaderboard.md and .csv from the committed runs"
+    )
+    table.set_defaults(func=_cmd_table)
+
+
+def _cmd_table(args: argparse.Namespace) -> int:
+    from benchmark.report.leaderboard import Entry, write_leaderboard
+    from completion.leaderboard import load_plan
+
+    plan = load_plan()
+    entries = []
+    for spec in plan.benchmark.references:
+        method = spec.partition("=")[0]
+        folder, inside = REFERENCE_ACCURACY.get(method, (None, "network"))
+        entries.append(Entry(method, folder, inside))
+    entries += [Entry(n.method, n.name, "network", learned=True) for n in plan.networks]
+    command = "bench leaderboard table"
+    print(write_leaderboard(entries, ACCURACY_OUT, LEADERBOARD_OUT, LEADERBOARD_OUT, command))
+    return 0
 
 
 def _cmd_commands(args: argparse.Namespace) -> int:
