@@ -1,0 +1,111 @@
+"""The completion leaderboard's table (benchmark/report/leaderboard.py) on hand-made run folders
+and accuracy rows whose every number is known."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmark.report.leaderboard import (
+    Entry,
+    leaderboard,
+    leaderboard_markdown,
+    rank_inversions,
+    spearman_interval,
+)
+from benchmark.results.trials import COLUMNS, TrialRow
+
+TEN = ("009_gelatin_box", "025_mug")
+
+
+def _write_trials(folder: Path, rows: list[TrialRow]) -> None:
+    folder.mkdir(parents=True)
+    with (folder / "trials.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(COLUMNS))
+        writer.writeheader()
+        writer.writerows(r.cells() for r in rows)
+
+
+def _trials(objects: tuple[str, ...], seed: int, wins: dict[str, int], p90: dict[str, float]):
+    """10 poses per object; method m succeeds on the first wins[m] poses of every object."""
+    return [
+        TrialRow(
+            object=oid,
+            object_id=oid,
+            pose_index=k,
+            seed=seed,
+            method=m,
+            success=int(k < wins[m]),
+            reason="" if k < wins[m] else "slipped",
+            completion_p90_mm=None if m == "gpd" else p90[m],
+        )  # fmt: skip
+        for oid in objects
+        for k in range(10)
+        for m in wins
+    ]
+
+
+def _accuracy_rows(path: Path, per_object: dict[str, float]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        f.write("# bench completion eval rows ...\n")
+        fields = ["object_id", "method", "view", "cd_l2_x1000", "completion_p50_mm",
+                  "completion_p90_mm", "completion_coverage_5mm"]  # fmt: skip
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        for oid, p90 in per_object.items():
+            for view, extra in enumerate((-1.0, 1.0)):  # per-object mean = p90
+                writer.writerow(
+                    {"object_id": oid, "method": "network", "view": view, "cd_l2_x1000": 1.0,
+                     "completion_p50_mm": 1.0, "completion_p90_mm": p90 + extra,
+                     "completion_coverage_5mm": 0.5}
+                )  # fmt: skip
+
+
+def test_table_rates_gains_accuracy_groups_and_rank_check(tmp_path: Path) -> None:
+    wins = {"gpd": 5, "gpd+good": 8, "gpd+bad": 4}
+    p90 = {"gpd+good": 2.0, "gpd+bad": 6.0}
+    ycb = (*TEN, "011_banana", "013_apple")
+    _write_trials(tmp_path / "runs" / "ten-seed0", _trials(TEN, 0, wins, p90))
+    _write_trials(tmp_path / "runs" / "ycb-seed0", _trials(ycb, 0, wins, p90))
+    _write_trials(tmp_path / "runs" / "ycb-seed1", _trials(ycb, 1, wins, p90))
+    rows = tmp_path / "acc" / "good" / "rows" / "holdout_views__network.csv"
+    _accuracy_rows(rows, {"009_gelatin_box": 2.0, "025_mug": 4.0, "011_banana": 9.0})
+    entries = [
+        Entry("gpd"),
+        Entry("gpd+good", "good", learned=True),
+        Entry("gpd+bad", "missing", learned=True),
+    ]
+    table = leaderboard(entries, tmp_path / "acc", tmp_path / "runs")
+    assert table.loc["gpd+good", "ten completion_p90_mm"] == pytest.approx(3.0)
+    assert table.loc["gpd+good", "other completion_p90_mm"] == pytest.approx(9.0)
+    assert math.isnan(table.loc["gpd+bad", "ten completion_p90_mm"])
+    assert table.loc["gpd", "ten rate"] == 0.5 and table.loc["gpd+good", "ycb rate"] == 0.8
+    assert table.loc["gpd+good", "ten gain"] == pytest.approx(0.3)
+    assert table.loc["gpd+good", "ycb pairs"] == 80 and table.loc["gpd+bad", "ycb p90"] == 6.0
+    assert table.loc["gpd+bad", "ycb gain_high"] < 0 < table.loc["gpd+good", "ycb gain_low"]
+    assert rank_inversions(table) == []
+    text = leaderboard_markdown(table, "bench leaderboard table")
+    assert "| `gpd+good` | 1.00 | 3.00 | 9.00 |" in text
+    assert "+30.0 [" in text and "needs 4 or more learned completers" in text
+    # A worse completer (3x the p90) ranked above the better one by more than its interval.
+    flipped = table.copy()
+    flipped.loc["gpd+bad", ["ycb rate", "ycb low"]] = [0.99, 0.95]
+    assert rank_inversions(flipped) == [("gpd+bad", "gpd+good")]
+
+
+def test_spearman_interval() -> None:
+    x = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]
+    rho, low, high, n = spearman_interval(x, [-v for v in x])
+    assert (rho, low, high, n) == (-1.0, -1.0, -1.0, 8)
+    y = [2.0, 1.0, 4.0, 3.0, 6.0, 5.0, 8.0, 7.0]
+    rho, low, high, n = spearman_interval(x, y)
+    assert rho == pytest.approx(1 - 6 * 8 / (8 * 63))  # 8 swaps of one rank: d^2 = 1 each
+    half = 1.959964 * math.sqrt(1.06 / 5)
+    assert low == pytest.approx(math.tanh(math.atanh(rho) - half), rel=1e-5)
+    assert high == pytest.approx(math.tanh(math.atanh(rho) + half), rel=1e-5)
+    assert np.isnan(spearman_interval([1.0, 2.0, np.nan], [1.0, 2.0, 3.0])[0])
