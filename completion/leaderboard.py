@@ -151,6 +151,7 @@ def train_command(plan: Plan, net: Network, seed: int, data_root: Path, runs_roo
     argv = [
         "bench", "completion", "train",
         "--data", *[str(d / "train") for d in data_dirs(data_root, plan)],
+        "--val-data", *[str(d / "holdout_views") for d in data_dirs(data_root, plan)],
         "--out", str(run),
         "--arch", net.arch,
         "--config", b.size,

@@ -54,6 +54,8 @@ LOG_FIELDS = [
     "loss_dense",
     "seconds",
     "samples_per_s",
+    "val_loss",
+    "val_loss_dense",
 ]
 
 
@@ -232,11 +234,33 @@ def _run_epoch(
     return row
 
 
+def validation_loss(
+    model: CompletionNetwork, dataset: Dataset, batch_size: int, kind: ChamferKind
+) -> dict[str, float]:
+    """The training loss (total and dense term) on held-out pairs, in eval mode without gradients
+    (the held-out curve beside the training one: where it flattens, more steps buy nothing)."""
+    model.eval()
+    sums, n = {"val_loss": 0.0, "val_loss_dense": 0.0}, 0
+    device = next(model.parameters()).device
+    with torch.no_grad():
+        for partial, gt in DataLoader(dataset, batch_size=batch_size):
+            loss, _, dense = completion_loss(model(partial.to(device)), gt.to(device), kind)
+            sums["val_loss"] += loss.item() * len(partial)
+            sums["val_loss_dense"] += dense.item() * len(partial)
+            n += len(partial)
+    model.train()
+    return {k: v / n for k, v in sums.items()}
+
+
 def _read_log(path: Path) -> list[dict[str, float]]:
+    """log.csv's rows as floats (a column an epoch did not measure, e.g. val_loss, is NaN)."""
     if not path.is_file():
         return []
     with path.open() as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        return [
+            {k: float(v) if v != "" else float("nan") for k, v in row.items()}
+            for row in csv.DictReader(f)
+        ]
 
 
 def _append_log(path: Path, row: dict[str, float]) -> None:
@@ -255,8 +279,10 @@ def plot_loss_curve(rows: list[dict[str, float]], path: Path) -> None:
     fig = Figure(figsize=(6, 4))
     ax = fig.subplots()
     epochs = [r["epoch"] for r in rows]
-    for key in ("loss", "loss_coarse", "loss_dense"):
-        ax.plot(epochs, [r[key] for r in rows], label=key)
+    for key in ("loss", "loss_coarse", "loss_dense", "val_loss", "val_loss_dense"):
+        values = [r.get(key, float("nan")) for r in rows]
+        if any(v == v for v in values):  # NaN != NaN: a column no epoch measured is left out
+            ax.plot(epochs, values, label=key, linestyle="--" if key.startswith("val") else "-")
     ax.set_xlabel("epoch")
     ax.set_ylabel("Chamfer loss (normalised units)")
     if all(r["loss"] > 0 for r in rows):
@@ -276,6 +302,7 @@ def train(
     resume: bool = True,
     train_config: TrainConfig | None = None,
     device: str = "cpu",
+    validation: Dataset | None = None,
 ) -> CompletionNetwork:
     """Train until `epochs` epochs are complete in total; returns the model (in eval mode).
 
@@ -285,6 +312,7 @@ def train(
     and seed must match) and reproduces the uninterrupted run's batches. `device` ("cpu",
     "cuda", "cuda:1", ...) is where the model and batches live; checkpoints load on any device (on
     a GPU, results are not bit-identical across resumes: CUDA kernels are not deterministic).
+    `validation`: held-out pairs (same frame) whose loss is logged after every epoch.
     """
     tc = train_config or TrainConfig()
     n_pairs = len(_sized(dataset))
@@ -303,6 +331,8 @@ def train(
         state = make_state(config, tc, seed, device)
     while state.epoch < epochs:
         row = _run_epoch(state, dataset, batch_size, seed, tc)
+        if validation is not None:
+            row |= validation_loss(state.model, validation, batch_size, tc.loss_kind)
         save_checkpoint(ckpt_path, state, tc, seed)
         _append_log(log_path, row)
         plot_loss_curve(_read_log(log_path), out / "loss_curve.png")

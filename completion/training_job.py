@@ -90,15 +90,21 @@ def run_training(
     log: Callable[[str], None] = print,
     device: str = "cpu",
     train_config: TrainConfig | None = None,
+    validation_dirs: Sequence[Path] = (),
 ) -> Path | None:
     """Train on the train-split folders `data_dirs` until `epochs` epochs are done in total (or the
     time budget, minutes, ends the run); checkpoint and log.csv in `out_dir`. Returns the exported
-    model.pt when `export_dir` is given, else None. `log` gets one progress line per epoch."""
+    model.pt when `export_dir` is given, else None. `log` gets one progress line per epoch.
+    validation_dirs: held-out split folders whose loss log.csv records after every epoch."""
     tc = train_config or TrainConfig()
     dataset: ConcatDataset[tuple[torch.Tensor, torch.Tensor]] = ConcatDataset(
         [InMemoryPairs(d, tc.norm_mode) for d in data_dirs]
     )
     log(f"{len(dataset)} training pairs from {[str(d) for d in data_dirs]}")
+    validation: ConcatDataset[tuple[torch.Tensor, torch.Tensor]] | None = None
+    if validation_dirs:
+        validation = ConcatDataset([InMemoryPairs(d, tc.norm_mode) for d in validation_dirs])
+        log(f"{len(validation)} validation pairs from {[str(d) for d in validation_dirs]}")
     start = last = time.perf_counter()
     # One train() call per epoch: each resumes from the last checkpoint, so the time budget can
     # stop between epochs without changing what an uninterrupted run computes.
@@ -113,6 +119,7 @@ def run_training(
             resume=True,
             train_config=tc,
             device=device,
+            validation=validation,
         )
         now = time.perf_counter()
         minutes, epoch_minutes = (now - start) / 60.0, (now - last) / 60.0

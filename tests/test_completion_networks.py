@@ -3,6 +3,7 @@ checkpoint round trip; the leaderboard plan and the commands it writes."""
 
 from __future__ import annotations
 
+import csv
 import shlex
 from pathlib import Path
 
@@ -103,9 +104,12 @@ def test_one_training_step_checkpoint_and_completer(arch: str, tmp_path: Path) -
     tc = TrainConfig(norm_mode="baseline", schedule_scale=25.0)
     exported = run_training(
         [data], tmp_path / "run", TINY[arch], 1, 4, seed=0, train_config=tc,
-        export_dir=tmp_path / "export", log=lambda _line: None,
+        export_dir=tmp_path / "export", log=lambda _line: None, validation_dirs=[data],
     )  # fmt: skip
     assert exported is not None
+    with (tmp_path / "export" / "log.csv").open() as f:
+        (row,) = csv.DictReader(f)
+    assert float(row["val_loss"]) > 0 and float(row["val_loss_dense"]) > 0
     ckpt = load_checkpoint(exported)
     assert ckpt["architecture"] == arch and checkpoint_config(ckpt) == TINY[arch]
     assert ckpt["train_config"]["norm_mode"] == "baseline"

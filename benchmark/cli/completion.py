@@ -59,6 +59,13 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", type=Path, nargs="+", required=True, help="train split folders")
     parser.add_argument("--out", type=Path, required=True, help="run folder (checkpoint, log)")
     parser.add_argument(
+        "--val-data",
+        type=Path,
+        nargs="+",
+        default=[],
+        help="held-out split folders (DATA/holdout_views) whose loss log.csv records per epoch",
+    )
+    parser.add_argument(
         "--arch",
         choices=["3dsgrasp", "pcn", "foldingnet"],
         default="3dsgrasp",
@@ -119,6 +126,8 @@ def run_train(args: argparse.Namespace) -> int:
         )
     for folder in args.data:
         require_dataset(folder, "--data takes train split folders (e.g. DATA/train)")
+    for folder in args.val_data:
+        require_dataset(folder, "--val-data takes held-out split folders (DATA/holdout_views)")
     import torch
 
     from completion.networks import network_config
@@ -152,6 +161,7 @@ def run_train(args: argparse.Namespace) -> int:
         log=lambda line: print(line, flush=True),
         device=args.device,
         train_config=train_config,
+        validation_dirs=args.val_data,
     )
     if exported is not None:
         print(exported, flush=True)
