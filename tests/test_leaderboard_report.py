@@ -109,3 +109,35 @@ def test_spearman_interval() -> None:
     assert low == pytest.approx(math.tanh(math.atanh(rho) - half), rel=1e-5)
     assert high == pytest.approx(math.tanh(math.atanh(rho) + half), rel=1e-5)
     assert np.isnan(spearman_interval([1.0, 2.0, np.nan], [1.0, 2.0, 3.0])[0])
+
+
+def test_paper_tables_means_spread_and_orders(tmp_path: Path) -> None:
+    from benchmark.report.paper_tables import Trained, cd_table, order_holds, paper_tables_markdown
+
+    def rows(folder: str, split: str, cd: float) -> None:
+        path = tmp_path / folder / "rows" / f"{split}__network.csv"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(f"# cmd\nobject_id,cd_l2_x1000\na,{cd - 1}\na,{cd + 1}\nb,{cd}\n")
+
+    for folder, cd in {
+        "pointr": 3.0,
+        "pointr-s1": 5.0,
+        "3dsgrasp-d": 2.0,
+        "3dsgrasp-d-s1": 2.0,
+    }.items():
+        rows(folder, "holdout_views", cd)
+    rows("pointr", "holdout_models", 9.0)
+    table = cd_table(
+        [
+            Trained("pointr", ("pointr", "pointr-s1")),
+            Trained("3dsgrasp-d", ("3dsgrasp-d", "3dsgrasp-d-s1")),
+        ],
+        tmp_path,
+    )
+    assert table.loc["pointr", "seen mean"] == 4.0 and table.loc["pointr", "seen half range"] == 1.0
+    assert table.loc["pointr", "unseen seeds"] == 1
+    assert order_holds(table, ("pointr", "3dsgrasp-d"), "seen mean") == "holds"
+    assert order_holds(table, ("3dsgrasp-d", "pointr"), "seen mean").startswith("does not hold")
+    assert order_holds(table, ("pointr", "3dsgrasp-d"), "unseen mean") == "not measured"
+    text = paper_tables_markdown(table, "bench leaderboard table")
+    assert "| `pointr` | 1.15 | 4.00 ± 1.00 | 9.00 | 2 |" in text

@@ -46,13 +46,15 @@ def add_leaderboard(sub: Subparsers) -> None:
     )
     commands.set_defaults(func=_cmd_commands)
     table = steps.add_parser(
-        "table", help="results/leaderboard/leaderboard.md and .csv from the committed runs"
+        "table",
+        help="results/leaderboard/leaderboard.md, .csv and paper_tables.md from the committed runs",
     )
     table.set_defaults(func=_cmd_table)
 
 
 def _cmd_table(args: argparse.Namespace) -> int:
     from benchmark.report.leaderboard import Entry, write_leaderboard
+    from benchmark.report.paper_tables import Trained, write_paper_tables
     from completion.leaderboard import load_plan
 
     plan = load_plan()
@@ -64,6 +66,10 @@ def _cmd_table(args: argparse.Namespace) -> int:
     entries += [Entry(n.method, n.name, "network", learned=True) for n in plan.networks]
     command = "bench leaderboard table"
     print(write_leaderboard(entries, ACCURACY_OUT, LEADERBOARD_OUT, LEADERBOARD_OUT, command))
+    trained = [
+        Trained(n.name, tuple(n.export_dir(seed).name for seed in n.seeds)) for n in plan.networks
+    ]
+    print(write_paper_tables(trained, ACCURACY_OUT, LEADERBOARD_OUT, command))
     return 0
 
 

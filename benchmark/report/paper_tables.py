@@ -1,0 +1,131 @@
+"""The paper's Tables I-III on this project's data: the leaderboard networks' L2 Chamfer x 1000
+(in the partial's normalised frame, as the paper reports it) on the held-out views of the
+training objects ("seen") and on the held-out objects ("unseen"), per training seed, and whether
+the paper's order holds.
+
+Input: <accuracy>/<export folder>/rows/<split>__network.csv of every network and seed
+(`bench completion eval rows`, the folders `bench leaderboard commands` names).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from benchmark.results.files import markdown_table
+
+PAPER_TABLES_MD = "paper_tables.md"
+SPLITS = {"holdout_views": "seen", "holdout_models": "unseen"}
+# The paper's numbers (L2 CD x 1000, its data): Table I, II, III.
+PAPER = {
+    "foldingnet": 2.28,
+    "pcn": 2.07,
+    "pointr": 1.15,
+    "3dsgrasp-d": 0.92,
+    "3dsgrasp-b": 1.02,
+    "3dsgrasp-c": 0.98,
+    "3dsgrasp-d-basenorm": 1.44,
+    "pcn-basenorm": 2.59,
+}
+# Orders the paper reports, worst first (higher CD first).
+ORDERS = {
+    "Table I (rivals)": ("foldingnet", "pcn", "pointr", "3dsgrasp-d"),
+    "Table II (A > B > C > D)": ("pointr", "3dsgrasp-b", "3dsgrasp-c", "3dsgrasp-d"),
+    "Table III, 3DSGrasp (baseline > ours)": ("3dsgrasp-d-basenorm", "3dsgrasp-d"),
+    "Table III, PCN (baseline > ours)": ("pcn-basenorm", "pcn"),
+}
+
+
+@dataclass(frozen=True)
+class Trained:
+    """A leaderboard network: its name and the export folder name of each training seed."""
+
+    name: str
+    folders: tuple[str, ...]
+
+
+def mean_cd(path: Path) -> float:
+    """The mean over objects of each object's mean L2 CD x 1000 in one rows file (NaN if none)."""
+    if not path.is_file():
+        return float("nan")
+    rows = pd.read_csv(path, comment="#")
+    return float(rows.groupby("object_id")["cd_l2_x1000"].mean().mean())
+
+
+def cd_table(networks: Sequence[Trained], root: Path) -> pd.DataFrame:
+    """One row per network: per split the seeds' values, their mean and half range."""
+    out = {}
+    for net in networks:
+        row: dict[str, object] = {"paper": PAPER.get(net.name, float("nan"))}
+        for split, label in SPLITS.items():
+            values = [mean_cd(root / f / "rows" / f"{split}__network.csv") for f in net.folders]
+            done = [v for v in values if np.isfinite(v)]
+            row[f"{label} seeds"] = len(done)
+            row[f"{label} mean"] = float(np.mean(done)) if done else float("nan")
+            row[f"{label} half range"] = (max(done) - min(done)) / 2 if len(done) > 1 else 0.0
+        out[net.name] = row
+    return pd.DataFrame.from_dict(out, orient="index")
+
+
+def order_holds(table: pd.DataFrame, order: Sequence[str], column: str) -> str:
+    """'holds', 'does not hold (...)' or 'not measured' for an order (worst first) of `column`."""
+    if any(name not in table.index or not np.isfinite(table.loc[name, column]) for name in order):
+        return "not measured"
+    values = [float(table.loc[name, column]) for name in order]
+    if all(a > b for a, b in zip(values, values[1:], strict=False)):
+        return "holds"
+    ranked = " > ".join(name for _, name in sorted(zip(values, order, strict=True), reverse=True))
+    return f"does not hold (here: {ranked})"
+
+
+def paper_tables_markdown(table: pd.DataFrame, command: str) -> str:
+    rows = [
+        [
+            f"`{name}`",
+            f"{row['paper']:.2f}",
+            _mean(row, "seen"),
+            _mean(row, "unseen"),
+            str(int(row["seen seeds"])),
+        ]
+        for name, row in table.iterrows()
+    ]
+    header = ["network", "paper (its data)", "seen views", "unseen objects", "seeds"]
+    orders = [
+        f"- {title}: seen {order_holds(table, order, 'seen mean')}; unseen "
+        f"{order_holds(table, order, 'unseen mean')}"
+        for title, order in ORDERS.items()
+    ]
+    return "\n".join(
+        [
+            "# The paper's Tables I-III on this project's data (L2 CD x 1000)",
+            "",
+            f"Command: `{command}`",
+            "",
+            "Mean over objects of the per-object mean; ± half the range over training seeds.",
+            "",
+            markdown_table(pd.DataFrame(rows, columns=header), index=False),
+            "",
+            *orders,
+            "",
+        ]
+    )
+
+
+def _mean(row: pd.Series, label: str) -> str:
+    mean = row[f"{label} mean"]
+    if not np.isfinite(mean):
+        return ""
+    spread = row[f"{label} half range"]
+    return f"{mean:.2f}" + (f" ± {spread:.2f}" if row[f"{label} seeds"] > 1 else "")
+
+
+def write_paper_tables(networks: Sequence[Trained], root: Path, out: Path, command: str) -> Path:
+    table = cd_table(networks, root)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / PAPER_TABLES_MD
+    path.write_text(paper_tables_markdown(table, command))
+    return path
