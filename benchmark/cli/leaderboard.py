@@ -11,10 +11,12 @@ import argparse
 import shlex
 from pathlib import Path
 
-from assets.paths import cache_dir
 from benchmark.cli.flags import Subparsers
 
 ACCURACY_OUT = Path("results/completion/leaderboard")
+# Training runs and their data, relative to the checkout (git ignores /runs/): the commands and
+# the headers of the files they write name no folder of the machine.
+RUNS = Path("runs/leaderboard")
 LEADERBOARD_OUT = Path("results/leaderboard")
 # Where each reference method's accuracy rows are: (folder under ACCURACY_OUT, method in the
 # rows files), as `commands` writes them; the others (oracles, carving, the extrude plug-in)
@@ -36,13 +38,13 @@ def add_leaderboard(sub: Subparsers) -> None:
         "--data-root",
         type=Path,
         default=None,
-        help="folder of the generated views (default ~/.cache/sim3dsgrasp/completion_data)",
+        help="folder of the generated views (default runs/leaderboard/data)",
     )
     commands.add_argument(
         "--runs-root",
         type=Path,
         default=None,
-        help="folder of the training runs (default ~/.cache/sim3dsgrasp/completion_runs)",
+        help="folder of the training runs (default runs/leaderboard)",
     )
     commands.set_defaults(func=_cmd_commands)
     table = steps.add_parser(
@@ -85,8 +87,8 @@ def _cmd_commands(args: argparse.Namespace) -> int:
     )
 
     plan = load_plan()
-    data_root = args.data_root or cache_dir().parent / "completion_data"
-    runs_root = args.runs_root or cache_dir().parent / "completion_runs"
+    data_root = args.data_root or RUNS / "data"
+    runs_root = args.runs_root or RUNS
     objects = [spec.id for spec in completion_objects()]
     print("# 1. data: one process per half (they can run in parallel)")
     for half in range(plan.data.halves):
