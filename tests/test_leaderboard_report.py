@@ -141,3 +141,13 @@ def test_paper_tables_means_spread_and_orders(tmp_path: Path) -> None:
     assert order_holds(table, ("pointr", "3dsgrasp-d"), "unseen mean") == "not measured"
     text = paper_tables_markdown(table, "bench leaderboard table")
     assert "| `pointr` | 1.15 | 4.00 ± 1.00 | 9.00 | 2 |" in text
+
+
+def test_loss_curves_plot_every_log_present(tmp_path: Path) -> None:
+    from benchmark.report.paper_tables import save_loss_curves
+
+    log = tmp_path / "log.csv"
+    log.write_text("epoch,loss_dense,val_loss_dense\n0,0.05,0.06\n1,0.03,0.04\n")
+    out = tmp_path / "curves.png"
+    assert save_loss_curves({"a": log, "b": tmp_path / "missing.csv"}, out) == 1
+    assert out.stat().st_size > 0

@@ -71,7 +71,12 @@ def _cmd_table(args: argparse.Namespace) -> int:
     trained = [
         Trained(n.name, tuple(n.export_dir(seed).name for seed in n.seeds)) for n in plan.networks
     ]
-    print(write_paper_tables(trained, ACCURACY_OUT, LEADERBOARD_OUT, command))
+    logs = {
+        n.export_dir(seed).name: n.export_dir(seed) / "log.csv"
+        for n in plan.networks
+        for seed in n.seeds
+    }
+    print(write_paper_tables(trained, ACCURACY_OUT, LEADERBOARD_OUT, command, logs))
     return 0
 
 

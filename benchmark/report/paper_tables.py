@@ -19,6 +19,7 @@ import pandas as pd
 from benchmark.results.files import markdown_table
 
 PAPER_TABLES_MD = "paper_tables.md"
+LOSS_CURVES_PNG = "loss_curves.png"
 SPLITS = {"holdout_views": "seen", "holdout_models": "unseen"}
 # The paper's numbers (L2 CD x 1000, its data): Table I, II, III.
 PAPER = {
@@ -123,9 +124,40 @@ def _mean(row: pd.Series, label: str) -> str:
     return f"{mean:.2f}" + (f" ± {spread:.2f}" if row[f"{label} seeds"] > 1 else "")
 
 
-def write_paper_tables(networks: Sequence[Trained], root: Path, out: Path, command: str) -> Path:
+def save_loss_curves(logs: dict[str, Path], path: Path) -> int:
+    """Training (solid) and held-out (dashed) dense Chamfer loss per epoch of every exported
+    network's log.csv in `logs` (label -> file; missing files skipped); returns how many."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 5))
+    ax = fig.subplots()
+    drawn = 0
+    for i, (label, log) in enumerate(logs.items()):
+        if not log.is_file():
+            continue
+        rows = pd.read_csv(log)
+        colour = f"C{i % 10}"
+        ax.plot(rows["epoch"] + 1, rows["loss_dense"], color=colour, label=label)
+        if "val_loss_dense" in rows:
+            ax.plot(rows["epoch"] + 1, rows["val_loss_dense"], color=colour, linestyle="--")
+        drawn += 1
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("dense L1 Chamfer (normalised units); dashed: held-out views")
+    ax.set_yscale("log")
+    if drawn:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    return drawn
+
+
+def write_paper_tables(
+    networks: Sequence[Trained], root: Path, out: Path, command: str, logs: dict[str, Path]
+) -> Path:
+    """<out>/paper_tables.md and <out>/loss_curves.png (from `logs`); returns the markdown."""
     table = cd_table(networks, root)
     out.mkdir(parents=True, exist_ok=True)
+    save_loss_curves(logs, out / LOSS_CURVES_PNG)
     path = out / PAPER_TABLES_MD
     path.write_text(paper_tables_markdown(table, command))
     return path
