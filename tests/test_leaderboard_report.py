@@ -80,7 +80,7 @@ def test_table_rates_gains_accuracy_groups_and_rank_check(tmp_path: Path) -> Non
         Entry("gpd+good", "good", learned=True),
         Entry("gpd+bad", "missing", learned=True),
     ]
-    table = leaderboard(entries, tmp_path / "acc", tmp_path / "runs")
+    table = leaderboard(entries, tmp_path / "acc", tmp_path / "runs", set(TEN))
     assert table.loc["gpd+good", "ten completion_p90_mm"] == pytest.approx(3.0)
     assert table.loc["gpd+good", "other completion_p90_mm"] == pytest.approx(9.0)
     assert math.isnan(table.loc["gpd+bad", "ten completion_p90_mm"])

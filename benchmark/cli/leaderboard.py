@@ -11,7 +11,7 @@ import argparse
 import shlex
 from pathlib import Path
 
-from benchmark.cli.flags import Subparsers
+from benchmark.cli.flags import Subparsers, add_data_flags
 
 ACCURACY_OUT = Path("results/completion/leaderboard")
 # Training runs and their data, relative to the checkout (git ignores /runs/): the commands and
@@ -51,10 +51,12 @@ def add_leaderboard(sub: Subparsers) -> None:
         "table",
         help="results/leaderboard/leaderboard.md, .csv and paper_tables.md from the committed runs",
     )
+    add_data_flags(table)
     table.set_defaults(func=_cmd_table)
 
 
 def _cmd_table(args: argparse.Namespace) -> int:
+    from assets.ycb.catalog import load_catalog
     from benchmark.report.leaderboard import Entry, write_leaderboard
     from benchmark.report.paper_tables import Trained, write_paper_tables
     from completion.leaderboard import load_plan
@@ -67,7 +69,9 @@ def _cmd_table(args: argparse.Namespace) -> int:
         entries.append(Entry(method, folder, inside))
     entries += [Entry(n.method, n.name, "network", learned=True) for n in plan.networks]
     command = "bench leaderboard table"
-    print(write_leaderboard(entries, ACCURACY_OUT, LEADERBOARD_OUT, LEADERBOARD_OUT, command))
+    catalog = load_catalog(args.ycb_root, args.objects_dir)
+    ten = {spec.id for spec in catalog.select("all")}
+    print(write_leaderboard(entries, ACCURACY_OUT, LEADERBOARD_OUT, ten, LEADERBOARD_OUT, command))
     trained = [
         Trained(n.name, tuple(n.export_dir(seed).name for seed in n.seeds)) for n in plan.networks
     ]

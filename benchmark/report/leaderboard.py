@@ -147,11 +147,13 @@ def rank_inversions(table: pd.DataFrame, ratio: float = 1.5) -> list[tuple[str, 
     return pairs
 
 
-def leaderboard(entries: Sequence[Entry], accuracy_root: Path, runs: Path) -> pd.DataFrame:
-    """One row per entry: accuracy by group, success and gain on the ten and on all YCB."""
+def leaderboard(
+    entries: Sequence[Entry], accuracy_root: Path, runs: Path, ten: set[str]
+) -> pd.DataFrame:
+    """One row per entry: accuracy by group (`ten`: the object ids of the benchmark's ten),
+    success and gain on the ten and on all YCB."""
     methods = [e.method for e in entries]
     ten_trials, ycb_trials = read_runs(runs, "ten"), read_runs(runs, "ycb")
-    ten = set(ten_trials["object_id"]) if not ten_trials.empty else set()
     accuracy = pd.DataFrame.from_dict(
         {e.method: read_accuracy(accuracy_root, e, ten) for e in entries}, orient="index"
     ).reindex(methods)
@@ -245,10 +247,15 @@ def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
 
 
 def write_leaderboard(
-    entries: Sequence[Entry], accuracy_root: Path, runs: Path, out: Path, command: str
+    entries: Sequence[Entry],
+    accuracy_root: Path,
+    runs: Path,
+    ten: set[str],
+    out: Path,
+    command: str,
 ) -> Path:
     """<out>/leaderboard.md and leaderboard.csv; returns the markdown's path."""
-    table = leaderboard(entries, accuracy_root, runs)
+    table = leaderboard(entries, accuracy_root, runs, ten)
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / LEADERBOARD_CSV)
     path = out / LEADERBOARD_MD
