@@ -17,7 +17,6 @@ ACCURACY_OUT = Path("results/completion/leaderboard")
 # Training runs and their data, relative to the checkout (git ignores /runs/): the commands and
 # the headers of the files they write name no folder of the machine.
 RUNS = Path("runs/leaderboard")
-LEADERBOARD_OUT = Path("results/leaderboard")
 # Where each reference method's accuracy rows are: (folder under ACCURACY_OUT, method in the
 # rows files), as `commands` writes them; the others (oracles, carving, the extrude plug-in)
 # are not evaluated on the views (their accuracy is in their trials).
@@ -71,7 +70,8 @@ def _cmd_table(args: argparse.Namespace) -> int:
     command = "bench leaderboard table"
     catalog = load_catalog(args.ycb_root, args.objects_dir)
     ten = {spec.id for spec in catalog.select("all")}
-    print(write_leaderboard(entries, ACCURACY_OUT, LEADERBOARD_OUT, ten, LEADERBOARD_OUT, command))
+    out = Path(plan.benchmark.out)  # the folder of the plan's runs holds their tables too
+    print(write_leaderboard(entries, ACCURACY_OUT, out, ten, out, command))
     trained = [
         Trained(n.name, tuple(n.export_dir(seed).name for seed in n.seeds)) for n in plan.networks
     ]
@@ -80,7 +80,7 @@ def _cmd_table(args: argparse.Namespace) -> int:
         for n in plan.networks
         for seed in n.seeds
     }
-    print(write_paper_tables(trained, ACCURACY_OUT, LEADERBOARD_OUT, command, logs))
+    print(write_paper_tables(trained, ACCURACY_OUT, out, command, logs))
     return 0
 
 
@@ -113,14 +113,15 @@ def _cmd_commands(args: argparse.Namespace) -> int:
         "--data", *[str(d) for d in data_dirs(data_root, plan)],
         "--splits", "holdout_views,holdout_models",
     ]  # fmt: skip
-    print(shlex.join([*reference, "--methods", "none,mirror", "--out", f"{ACCURACY_OUT}/none"]))
-    shipped = "completion/checkpoints/small_bench/model.pt"
-    print(
-        shlex.join(
-            [*reference, "--methods", "network", "--checkpoint", shipped]
-            + ["--out", f"{ACCURACY_OUT}/completion"]
-        )
-    )
+    # One line per folder of REFERENCE_ACCURACY, with the methods its rows files hold.
+    shipped = ["--checkpoint", "completion/checkpoints/small_bench/model.pt"]
+    folders: dict[str, list[str]] = {}
+    for folder, inside in REFERENCE_ACCURACY.values():
+        folders.setdefault(folder, []).append(inside)
+    for folder, inside in folders.items():
+        extra = shipped if "network" in inside else []
+        methods = ["--methods", ",".join(inside), *extra]
+        print(shlex.join([*reference, *methods, "--out", f"{ACCURACY_OUT}/{folder}"]))
     print("# 4. grasp success: every method on the same scenes")
     for line in run_commands(plan):
         print(line)
