@@ -9,6 +9,7 @@ from __future__ import annotations
 import re
 import shlex
 import subprocess
+import tempfile
 from contextlib import redirect_stderr
 from io import StringIO
 from pathlib import Path
@@ -223,8 +224,11 @@ def test_the_readme_all_ycb_rows_are_the_pooled_groups() -> None:
 
 
 def test_no_committed_file_names_a_folder_of_this_machine() -> None:
-    # The checkout, the folder it sits in (runs and data beside it) and the home folder.
-    machine = [str(REPO), str(REPO.parent) + "/", str(Path.home()) + "/"]
+    # The checkout, the folder it sits in (runs and data beside it) and the home folder; not the
+    # system's temporary folder, which examples and docs name on purpose (a clone may sit in it).
+    machine = [str(REPO), str(Path.home()) + "/"]
+    if REPO.parent not in (Path("/"), Path(tempfile.gettempdir())):
+        machine.append(str(REPO.parent) + "/")
     offenders = []
     for path in _files():
         if path.stat().st_size > 20_000_000:
