@@ -1,17 +1,17 @@
 """The completion leaderboard's plan: its networks, their common training data and budget.
 
-completion/checkpoints/leaderboard/plan.toml fixes them; this module reads it and writes the
-commands that make every piece (`bench completion leaderboard commands` prints them): the data
-(`bench completion generate`, one process per half of the objects), each network's training and
-export (`bench completion train`) and its accuracy on the held-out views (`bench completion eval
-rows`). Network `name` at training seed s exports to
+completion/checkpoints/leaderboard/plan.toml fixes them; this module reads it and builds the
+command (argv) of every piece: the data (`bench completion generate`, one process per half of the
+objects), each network's training and export (`bench completion train`), its accuracy on the
+held-out views (`bench completion eval rows`) and the `bench run` folders
+(benchmark/run/leaderboard.py orders them into the steps that `bench leaderboard commands` prints
+and `bench leaderboard run` runs). Network `name` at training seed s exports to
 completion/checkpoints/leaderboard/<name>/ (the first seed, what method `gpd+<name>` runs) or
 <name>-s<s>/ (further seeds: the ablations' spread). Cheap to import: no torch.
 """
 
 from __future__ import annotations
 
-import shlex
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +20,9 @@ from typing import Any
 LEADERBOARD_DIR = Path(__file__).resolve().parent / "checkpoints" / "leaderboard"
 PLAN_FILE = LEADERBOARD_DIR / "plan.toml"
 METHOD_PREFIX = "gpd+"
+EVAL_SPLITS = ("holdout_views", "holdout_models")  # accuracy: the training objects' held-out
+# views (the ten and the others), then the objects no network trains on
+TRIALS = 10  # per object and method in every `bench run` folder
 
 
 @dataclass(frozen=True)
@@ -127,32 +130,36 @@ def data_dirs(data_root: Path, plan: Plan) -> list[Path]:
     return [Path(data_root) / f"lb_{half}" for half in range(plan.data.halves)]
 
 
-def generate_command(plan: Plan, half: int, objects: list[str], data_root: Path) -> str:
+def generate_command(plan: Plan, half: int, objects: list[str], data_root: Path) -> list[str]:
     """`bench completion generate` of one half (`objects`: every `halves`-th completion object)."""
     d = plan.data
-    return shlex.join(
-        [
-            "bench", "completion", "generate",
-            "--views-per-object", str(d.views_per_object),
-            "--holdout-views", str(d.holdout_views),
-            "--holdout-model-views", str(d.holdout_model_views),
-            "--seed", str(d.seed),
-            "--objects", ",".join(objects[half :: d.halves]),
-            "--out", str(data_dirs(data_root, plan)[half]),
-        ]
-    )  # fmt: skip
+    return [
+        "bench", "completion", "generate",
+        "--views-per-object", str(d.views_per_object),
+        "--holdout-views", str(d.holdout_views),
+        "--holdout-model-views", str(d.holdout_model_views),
+        "--seed", str(d.seed),
+        "--objects", ",".join(objects[half :: d.halves]),
+        "--out", str(data_dirs(data_root, plan)[half]),
+    ]  # fmt: skip
 
 
-def train_command(plan: Plan, net: Network, seed: int, data_root: Path, runs_root: Path) -> str:
+def run_dir(net: Network, seed: int, runs_root: Path) -> Path:
+    """The training run folder (checkpoint.pt, log.csv) of `net` at training seed `seed`."""
+    return Path(runs_root) / net.export_dir(seed).name
+
+
+def train_command(
+    plan: Plan, net: Network, seed: int, data_root: Path, runs_root: Path
+) -> list[str]:
     """`bench completion train` of network `net` at training seed `seed`, resumable from its run
     folder under `runs_root`, exporting into net.export_dir(seed)."""
     b = plan.budget
-    run = Path(runs_root) / net.export_dir(seed).name
-    argv = [
+    return [
         "bench", "completion", "train",
         "--data", *[str(d / "train") for d in data_dirs(data_root, plan)],
         "--val-data", *[str(d / "holdout_views") for d in data_dirs(data_root, plan)],
-        "--out", str(run),
+        "--out", str(run_dir(net, seed, runs_root)),
         "--arch", net.arch,
         "--config", b.size,
         *(["--variant", net.variant] if net.variant else []),
@@ -166,49 +173,42 @@ def train_command(plan: Plan, net: Network, seed: int, data_root: Path, runs_roo
         "--schedule-epochs", str(b.schedule_epochs),
         "--export", str(_relative(net.export_dir(seed))),
     ]  # fmt: skip
-    return shlex.join(argv)
 
 
-def eval_command(plan: Plan, net: Network, seed: int, data_root: Path, out_root: Path) -> str:
+def eval_command(plan: Plan, net: Network, seed: int, data_root: Path, out_root: Path) -> list[str]:
     """`bench completion eval rows` of one exported network on both held-out splits."""
-    return shlex.join(
-        [
-            "bench", "completion", "eval", "rows",
-            "--data", *[str(d) for d in data_dirs(data_root, plan)],
-            "--splits", "holdout_views,holdout_models",
-            "--methods", "network",
-            "--checkpoint", str(_relative(net.checkpoint(seed))),
-            "--out", str(Path(out_root) / net.export_dir(seed).name),
-        ]
-    )  # fmt: skip
-
-
-def run_commands(plan: Plan) -> list[str]:
-    """`bench run` of every leaderboard folder: <out>/ten-seed<S>, <out>/ycb-seed<S>."""
-    b = plan.benchmark
-    folders = [("all", "ten", s) for s in b.ten_seeds] + [("ycb", "ycb", s) for s in b.ycb_seeds]
     return [
-        shlex.join(
-            [
-                "bench",
-                "run",
-                "--objects",
-                objects,
-                "--trials",
-                "10",
-                "--seed",
-                str(seed),
-                "--methods",
-                ",".join(plan.methods()),
-                "--workers",
-                "2",
-                "--no-save-artifacts",
-                "--out",
-                f"{b.out}/{tag}-seed{seed}",
-            ]
-        )  # fmt: skip
-        for objects, tag, seed in folders
+        "bench", "completion", "eval", "rows",
+        "--data", *[str(d) for d in data_dirs(data_root, plan)],
+        "--splits", ",".join(EVAL_SPLITS),
+        "--methods", "network",
+        "--checkpoint", str(_relative(net.checkpoint(seed))),
+        "--out", str(Path(out_root) / net.export_dir(seed).name),
+    ]  # fmt: skip
+
+
+def run_folders(plan: Plan) -> list[tuple[str, str, int]]:
+    """(--objects, folder under the plan's out, seed) of every `bench run`: <out>/ten-seed<S>,
+    <out>/ycb-seed<S>."""
+    b = plan.benchmark
+    return [("all", f"ten-seed{s}", s) for s in b.ten_seeds] + [
+        ("ycb", f"ycb-seed{s}", s) for s in b.ycb_seeds
     ]
+
+
+def run_command(plan: Plan, objects: str, folder: str, seed: int) -> list[str]:
+    """`bench run` of one leaderboard folder with every method of the plan (one worker: the
+    leaderboard's queue runs folders side by side)."""
+    return [
+        "bench", "run",
+        "--objects", objects,
+        "--trials", str(TRIALS),
+        "--seed", str(seed),
+        "--methods", ",".join(plan.methods()),
+        "--workers", "1",
+        "--no-save-artifacts",
+        "--out", f"{plan.benchmark.out}/{folder}",
+    ]  # fmt: skip
 
 
 def _relative(path: Path) -> Path:

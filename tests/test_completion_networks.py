@@ -4,7 +4,6 @@ checkpoint round trip; the leaderboard plan and the commands it writes."""
 from __future__ import annotations
 
 import csv
-import shlex
 from pathlib import Path
 
 import numpy as np
@@ -16,12 +15,7 @@ from benchmark.methods.names import BUILTIN_METHODS
 from completion.completer import NetworkCompleter
 from completion.dataset import write_shards
 from completion.foldingnet import FoldingNetConfig, local_covariance
-from completion.leaderboard import (
-    LEADERBOARD_DIR,
-    load_plan,
-    run_commands,
-    train_command,
-)
+from completion.leaderboard import LEADERBOARD_DIR, load_plan
 from completion.networks import (
     ARCHITECTURES,
     architecture_of,
@@ -144,13 +138,6 @@ def test_the_leaderboard_plan_builds_every_network_and_method() -> None:
         assert cfg.n_predicted == 6144
         assert net.method in BUILTIN_METHODS
         assert net.export_dir(net.seeds[0]).parent == LEADERBOARD_DIR
-    # Every command it writes is one `bench` parses.
-    parser = build_parser()
-    net = plan.network("pcn")
-    for line in [train_command(plan, net, 0, Path("D"), Path("R")), *run_commands(plan)]:
-        argv = shlex.split(line)
-        assert argv[0] == "bench"
-        parser.parse_args(argv[1:])
     with pytest.raises(ValueError, match="no leaderboard network 'nope'"):
         plan.network("nope")
 
@@ -167,3 +154,20 @@ def test_train_refuses_a_variant_for_a_network_without_one(tmp_path: Path) -> No
     )  # fmt: skip
     with pytest.raises(CompletionInputError, match="--variant is a 3dsgrasp switch"):
         args.func(args)
+
+
+def test_a_second_training_of_one_run_folder_is_refused(tmp_path: Path) -> None:
+    from benchmark.cli.completion import TRAIN_LOCK, CompletionInputError
+    from benchmark.results.files import folder_lock
+
+    data = tmp_path / "d" / "train"
+    write_shards(data, _world_pairs(2, 64, 128), frame="world")
+    run = tmp_path / "r"
+    run.mkdir()
+    args = build_parser().parse_args(
+        ["completion", "train", "--data", str(data), "--out", str(run), "--arch", "pcn",
+         "--config", "small", "--epochs", "1", "--batch-size", "2", "--seed", "0", "--threads", "1"]
+    )  # fmt: skip
+    with folder_lock(run, TRAIN_LOCK), pytest.raises(CompletionInputError, match="another"):
+        args.func(args)
+    assert not (run / "checkpoint.pt").exists()

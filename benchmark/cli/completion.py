@@ -9,14 +9,18 @@ not when the parser is built. Bad input raises `CompletionInputError` (a UserErr
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shlex
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from assets.errors import UserError
 from assets.paths import DataPaths
+from benchmark.results.files import FolderBusy, folder_lock
 from benchmark.results.run_json import command_as_typed
+
+TRAIN_LOCK = "train.lock"  # in the run folder, held while a training writes it
 
 
 class CompletionInputError(UserError, ValueError):
@@ -149,23 +153,37 @@ def run_train(args: argparse.Namespace) -> int:
         schedule_scale=scale,
     )
     torch.set_num_threads(args.threads)
-    exported = run_training(
-        args.data,
-        args.out,
-        network_config(args.arch, args.config, args.variant),
-        args.epochs,
-        args.batch_size,
-        args.seed,
-        time_budget_min=args.time_budget_min,
-        export_dir=args.export,
-        log=lambda line: print(line, flush=True),
-        device=args.device,
-        train_config=train_config,
-        validation_dirs=args.val_data,
-    )
+    with _training_lock(args.out):
+        exported = run_training(
+            args.data,
+            args.out,
+            network_config(args.arch, args.config, args.variant),
+            args.epochs,
+            args.batch_size,
+            args.seed,
+            time_budget_min=args.time_budget_min,
+            export_dir=args.export,
+            log=lambda line: print(line, flush=True),
+            device=args.device,
+            train_config=train_config,
+            validation_dirs=args.val_data,
+        )
     if exported is not None:
         print(exported, flush=True)
     return 0
+
+
+@contextlib.contextmanager
+def _training_lock(out: Path) -> Iterator[None]:
+    """One training per run folder: two would overwrite each other's checkpoint."""
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        with folder_lock(out, TRAIN_LOCK):
+            yield
+    except FolderBusy as exc:
+        raise CompletionInputError(
+            f"another `bench completion train` is writing {out}: wait for it or stop it"
+        ) from exc
 
 
 def add_eval_arguments(parser: argparse.ArgumentParser) -> None:

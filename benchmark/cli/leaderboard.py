@@ -1,30 +1,26 @@
 """`bench leaderboard`: the completion leaderboard (completion/leaderboard.py's plan).
 
-`commands` prints every command that makes it, in order: the data, each network's training and
-export, its accuracy on the held-out views, the references' accuracy, the `bench run` folders.
-`table` writes the leaderboard from what those left (benchmark/report/leaderboard.py).
+`commands` prints every command that makes it, in order (benchmark/run/leaderboard.py): the data,
+each network's training and export and its accuracy on the held-out views, the references'
+accuracy, the `bench run` folders, the further training seeds. `run` runs those not done yet, a
+few side by side, each resuming its own work. `table` writes the leaderboard from what they left
+(benchmark/report/leaderboard.py).
 """
 
 from __future__ import annotations
 
 import argparse
-import shlex
+import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from benchmark.cli.flags import Subparsers, add_data_flags
+from benchmark.cli.flags import Subparsers, UsageError, add_data_flags
 
-ACCURACY_OUT = Path("results/completion/leaderboard")
-# Training runs and their data, relative to the checkout (git ignores /runs/): the commands and
-# the headers of the files they write name no folder of the machine.
-RUNS = Path("runs/leaderboard")
-# Where each reference method's accuracy rows are: (folder under ACCURACY_OUT, method in the
-# rows files), as `commands` writes them; the others (oracles, carving, the extrude plug-in)
-# are not evaluated on the views (their accuracy is in their trials).
-REFERENCE_ACCURACY = {
-    "gpd": ("none", "none"),
-    "gpd+mirror": ("none", "mirror"),
-    "gpd+completion": ("completion", "network"),
-}
+if TYPE_CHECKING:
+    from benchmark.run.leaderboard import Step
+
+# The checkout: the leaderboard's commands name paths relative to it.
+CHECKOUT = Path(__file__).resolve().parents[2]
 
 
 def add_leaderboard(sub: Subparsers) -> None:
@@ -33,19 +29,18 @@ def add_leaderboard(sub: Subparsers) -> None:
     )
     steps = parser.add_subparsers(dest="leaderboard_command", required=True)
     commands = steps.add_parser("commands", help="print every command of the leaderboard")
-    commands.add_argument(
-        "--data-root",
-        type=Path,
-        default=None,
-        help="folder of the generated views (default runs/leaderboard/data)",
-    )
-    commands.add_argument(
-        "--runs-root",
-        type=Path,
-        default=None,
-        help="folder of the training runs (default runs/leaderboard)",
-    )
+    _add_roots(commands)
     commands.set_defaults(func=_cmd_commands)
+    run = steps.add_parser(
+        "run",
+        help="run every command of the leaderboard not done yet, --jobs at a time (resumable: "
+        "rerun it after an interruption)",
+    )
+    _add_roots(run)
+    run.add_argument(
+        "--jobs", type=int, default=2, help="commands side by side, one CPU core each (default 2)"
+    )
+    run.set_defaults(func=_cmd_run)
     table = steps.add_parser(
         "table",
         help="results/leaderboard/leaderboard.md, .csv and paper_tables.md from the committed runs",
@@ -58,6 +53,7 @@ def _cmd_table(args: argparse.Namespace) -> int:
     from assets.ycb.catalog import load_catalog
     from benchmark.report.leaderboard import Entry, write_leaderboard
     from benchmark.report.paper_tables import Trained, write_paper_tables
+    from benchmark.run.leaderboard import ACCURACY_OUT, REFERENCE_ACCURACY
     from completion.leaderboard import load_plan
 
     plan = load_plan()
@@ -84,45 +80,56 @@ def _cmd_table(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_commands(args: argparse.Namespace) -> int:
-    from benchmark.data.completion import completion_objects
-    from completion.leaderboard import (
-        data_dirs,
-        eval_command,
-        generate_command,
-        load_plan,
-        run_commands,
-        train_command,
+def _add_roots(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--data-root",
+        type=Path,
+        default=None,
+        help="folder of the generated views (default runs/leaderboard/data)",
+    )
+    parser.add_argument(
+        "--runs-root",
+        type=Path,
+        default=None,
+        help="folder of the training runs (default runs/leaderboard)",
     )
 
-    plan = load_plan()
-    data_root = args.data_root or RUNS / "data"
-    runs_root = args.runs_root or RUNS
+
+def _steps(args: argparse.Namespace) -> list[Step]:
+    from benchmark.data.completion import completion_objects
+    from benchmark.run.leaderboard import RUNS, leaderboard_steps
+    from completion.leaderboard import load_plan
+
     objects = [spec.id for spec in completion_objects()]
-    print("# 1. data: one process per half (they can run in parallel)")
-    for half in range(plan.data.halves):
-        print(generate_command(plan, half, objects, data_root))
-    print("# 2. training (resumable: rerun a line after an interruption) and accuracy")
-    for net in plan.networks:
-        for seed in net.seeds:
-            print(train_command(plan, net, seed, data_root, runs_root))
-            print(eval_command(plan, net, seed, data_root, ACCURACY_OUT))
-    print("# 3. the references' accuracy")
-    reference = [
-        "bench", "completion", "eval", "rows",
-        "--data", *[str(d) for d in data_dirs(data_root, plan)],
-        "--splits", "holdout_views,holdout_models",
-    ]  # fmt: skip
-    # One line per folder of REFERENCE_ACCURACY, with the methods its rows files hold.
-    shipped = ["--checkpoint", "completion/checkpoints/small_bench/model.pt"]
-    folders: dict[str, list[str]] = {}
-    for folder, inside in REFERENCE_ACCURACY.values():
-        folders.setdefault(folder, []).append(inside)
-    for folder, inside in folders.items():
-        extra = shipped if "network" in inside else []
-        methods = ["--methods", ",".join(inside), *extra]
-        print(shlex.join([*reference, *methods, "--out", f"{ACCURACY_OUT}/{folder}"]))
-    print("# 4. grasp success: every method on the same scenes")
-    for line in run_commands(plan):
-        print(line)
+    data_root = args.data_root or RUNS / "data"
+    return leaderboard_steps(load_plan(), objects, data_root, args.runs_root or RUNS)
+
+
+def _cmd_commands(args: argparse.Namespace) -> int:
+    from benchmark.run.leaderboard import print_steps
+
+    print_steps(_steps(args))
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from benchmark.run.leaderboard import RUNS, run_steps
+
+    if args.jobs < 1:
+        raise UsageError(f"--jobs {args.jobs}: give 1 or more")
+    if Path.cwd().resolve() != CHECKOUT:
+        raise UsageError(f"run it from the checkout (cd {CHECKOUT}): its paths are relative")
+    log_dir = (args.runs_root or RUNS) / "logs"
+    try:
+        left = run_steps(_steps(args), args.jobs, log_dir)
+    except KeyboardInterrupt:
+        print("bench leaderboard: interrupted; rerun the same command to continue", file=sys.stderr)
+        return 130
+    if left:
+        print(
+            f"bench leaderboard: {left} step(s) not done: see the logs in {log_dir}",
+            file=sys.stderr,
+        )
+        return 1
+    print("bench leaderboard: every step done; `bench leaderboard table` writes the tables")
     return 0

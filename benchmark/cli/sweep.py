@@ -81,15 +81,9 @@ class _Runner:
 
     def is_done(self, run: SweepRun) -> bool:
         """run.json says complete, for at least these methods and poses."""
-        from benchmark.results.run_json import read_run_json
+        from benchmark.results.run_json import is_complete
 
-        meta = read_run_json(run.folder(self.args.out))
-        names = {m["name"] for m in meta.get("methods", [])}
-        return (
-            meta.get("status") == "complete"
-            and set(run.methods) <= names
-            and meta.get("trials_per_object") == self.grid.trials
-        )
+        return is_complete(run.folder(self.args.out), run.methods, self.grid.trials)
 
     def run(self, run: SweepRun) -> int:
         from benchmark.run.config import RunConfig

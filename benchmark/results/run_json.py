@@ -24,6 +24,18 @@ def read_run_json(out_dir: Path) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
+def is_complete(out_dir: Path, methods: Sequence[str], trials: int) -> bool:
+    """run.json of out_dir says complete, for at least `methods` (specs or names: a plug-in
+    `name=module:factory` counts by its name) at `trials` trials per object."""
+    meta = read_run_json(out_dir)
+    names = {m["name"] for m in meta.get("methods", [])}
+    return (
+        meta.get("status") == "complete"
+        and {spec.partition("=")[0] for spec in methods} <= names
+        and meta.get("trials_per_object") == trials
+    )
+
+
 def command_as_typed(argv: Sequence[str]) -> list[str]:
     """argv as one would type it again, with no path of this machine in the program's place: an
     installed program by its name (`bench`, not the venv's absolute path), a script as `python

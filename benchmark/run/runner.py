@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
-import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -67,6 +66,7 @@ from benchmark.run.local_workers import run_in_workers
 from benchmark.run.options import warn_many_workers
 from benchmark.run.record import conditions, fingerprint, recorded_identities
 from benchmark.run.scheduling import Job, JobRows, StageHook, no_stage
+from benchmark.run.signals import sigterm_interrupts
 from benchmark.run.trial import TrialRunner
 from benchmark.sim.objects import resolve_objects
 
@@ -258,10 +258,6 @@ def _folder_lock(out_dir: Path) -> Iterator[None]:
         ) from exc
 
 
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
 # --- the run ---------------------------------------------------------------------------------
 
 
@@ -409,9 +405,9 @@ class _Run:
             bar.update(1)
             bar.set_postfix_str(f"{row.object} {row.pose_index} {row.method}", refresh=False)
 
-        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
         try:
-            crashed = _dispatch(jobs, self.config, built, self.out_dir, ray, workers, emit)
+            with sigterm_interrupts():
+                crashed = _dispatch(jobs, self.config, built, self.out_dir, ray, workers, emit)
         except KeyboardInterrupt as exc:
             self._stopped("interrupted", t_start)
             raise RunInterrupted(
@@ -419,7 +415,6 @@ class _Run:
                 f"{self.trials_csv}; rerun the same command to continue"
             ) from exc
         finally:
-            signal.signal(signal.SIGTERM, old_term)
             bar.close()
             log.close()
         return written, crashed

@@ -11,5 +11,9 @@ def limit_threads(n: int) -> None:
     Call it before numpy or torch are imported: their pools read the variables once, at load.
     (This module imports neither.)
     """
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(n)
+    os.environ.update(thread_variables(n))
+
+
+def thread_variables(n: int) -> dict[str, str]:
+    """The environment variables that cap those pools at n threads (for a child process too)."""
+    return {var: str(n) for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
