@@ -90,7 +90,8 @@ def test_table_rates_gains_accuracy_groups_and_rank_check(tmp_path: Path) -> Non
     assert table.loc["gpd+bad", "ycb gain_high"] < 0 < table.loc["gpd+good", "ycb gain_low"]
     assert rank_inversions(table) == []
     text = leaderboard_markdown(table, "bench leaderboard table")
-    assert "| `gpd+good` | 1.00 | 3.00 | 9.00 |" in text
+    # ten: CD, p50, p90, coverage; other: the same; held-out objects: none for this entry.
+    assert "| `gpd+good` | 1.00 | 1.00 | 3.00 | 0.500 | 1.00 | 1.00 | 9.00 | 0.500 |  |  |" in text
     assert "+30.0 [" in text and "needs 4 or more learned completers" in text
     # A worse completer (3x the p90) ranked above the better one by more than its interval.
     flipped = table.copy()

@@ -189,18 +189,30 @@ def _gain(row: pd.Series, tag: str) -> str:
     return f"{100 * gain:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}]"
 
 
+def _accuracy_cells(row: pd.Series) -> list[str]:
+    """CD, p50, p90, coverage on the ten and on the other objects; CD and p90 on the held-out
+    objects."""
+    digits = {"cd_l2_x1000": 2, "completion_p50_mm": 2, "completion_p90_mm": 2}
+    cells = []
+    for label, metrics in (
+        ("ten", ACCURACY_METRICS),
+        ("other", ACCURACY_METRICS),
+        ("held-out objects", ("cd_l2_x1000", "completion_p90_mm")),
+    ):
+        for metric in metrics:
+            cells.append(_num(row.get(f"{label} {metric}", math.nan), digits.get(metric, 3)))
+    return cells
+
+
 def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
-    """The leaderboard as markdown: accuracy, success, gain; Spearman beneath."""
-    rows = []
+    """The leaderboard as markdown: accuracy on the held-out views, then success and gain on the
+    same rows; Spearman and the rank check beneath."""
+    accuracy, success = [], []
     for method, row in table.iterrows():
-        rows.append(
+        accuracy.append([f"`{method}`", *_accuracy_cells(row)])
+        success.append(
             [
                 f"`{method}`",
-                _num(row.get("ten cd_l2_x1000", math.nan), 2),
-                _num(row.get("ten completion_p90_mm", math.nan), 2),
-                _num(row.get("other completion_p90_mm", math.nan), 2),
-                _num(row.get("held-out objects completion_p90_mm", math.nan), 2),
-                _num(row.get("other completion_coverage_5mm", math.nan), 3),
                 _rate(row, "ten"),
                 "" if method == BASELINE else _gain(row, "ten"),
                 _num(row.get("ycb p90", math.nan), 2),
@@ -208,10 +220,16 @@ def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
                 "" if method == BASELINE else _gain(row, "ycb"),
             ]
         )
-    header = [
-        "method", "views: ten L2 CD x1000", "ten p90 mm", "other p90 mm", "held-out objects p90 mm",
-        "other cov@5mm", "ten success % [95%]", "ten gain over gpd", "all-YCB trials p90 mm",
-        "all-YCB success % [95%]", "all-YCB gain over gpd",
+    per_group = [ACCURACY_METRICS[m] for m in ACCURACY_METRICS]
+    accuracy_header = [
+        "method",
+        *(f"ten {m}" for m in per_group),
+        *(f"other {m}" for m in per_group),
+        "held-out objects L2 CD x1000", "held-out objects p90 mm",
+    ]  # fmt: skip
+    success_header = [
+        "method", "ten success % [95%]", "ten gain over gpd [95%]", "all-YCB trials p90 mm",
+        "all-YCB success % [95%]", "all-YCB gain over gpd [95%]",
     ]  # fmt: skip
     learned = table[table["learned"]]
     rho, low, high, n = spearman_interval(
@@ -237,7 +255,13 @@ def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
             "",
             f"Command: `{command}`",
             "",
-            markdown_table(pd.DataFrame(rows, columns=header), index=False),
+            "## Accuracy on the held-out views (mean over objects of each object's mean)",
+            "",
+            markdown_table(pd.DataFrame(accuracy, columns=accuracy_header), index=False),
+            "",
+            "## Grasp success (every method on the same scenes; gain: paired, over `gpd`)",
+            "",
+            markdown_table(pd.DataFrame(success, columns=success_header), index=False),
             "",
             spearman,
             inverted,
