@@ -11,15 +11,18 @@ each baseline, and per-object tables.
 from __future__ import annotations
 
 import csv
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from completion.completer import NetworkCompleter
+from completion.normalize import GtNormMode
+from completion.training import load_checkpoint
 from completion.view_metrics import (
     ACCURACY_FIELDS,
     METRICS,
+    TRAINED_FRAME_CD,
     Method,
     completer_method,
     evaluate,
@@ -39,6 +42,13 @@ METRIC_NAMES = {
     "completion_p90_mm": "p90 mm",
     "completion_coverage_5mm": "coverage@5mm",
 }
+
+
+def trained_norm(checkpoint: Path) -> GtNormMode:
+    """The GT normalisation a checkpoint was trained with (checkpoints before the Table III
+    switch: "paper")."""
+    mode: GtNormMode = load_checkpoint(checkpoint).get("train_config", {}).get("norm_mode", "paper")
+    return mode
 
 
 def make_methods(names: Sequence[str], checkpoint: Path | None) -> dict[str, Method]:
@@ -66,9 +76,10 @@ def write_rows(
     splits: Sequence[str] = tuple(SPLITS),
     max_views_per_object: int | None = None,
     progress: bool = True,
+    trained_norms: Mapping[str, GtNormMode] | None = None,
 ) -> list[Path]:
     """Evaluate each method on <data>/<split> for each split (the views of several data folders
-    pooled); returns the rows files written."""
+    pooled); returns the rows files written. `trained_norms`: as `evaluate`'s."""
     folders = [data] if isinstance(data, Path) else list(data)
     rows_dir = out / "rows"
     rows_dir.mkdir(parents=True, exist_ok=True)
@@ -78,12 +89,15 @@ def write_rows(
             rows = [
                 row
                 for folder in folders
-                for row in evaluate(folder / split, {name: method}, max_views_per_object, progress)
+                for row in evaluate(
+                    folder / split, {name: method}, max_views_per_object, progress, trained_norms
+                )
             ]
             path = rows_dir / f"{split}__{name}.csv"
             with path.open("w", newline="") as f:
                 f.write(f"# {command}\n")
-                writer = csv.DictWriter(f, fieldnames=["object_id", "method", "view", *METRICS])
+                fields = ["object_id", "method", "view", *METRICS, TRAINED_FRAME_CD]
+                writer = csv.DictWriter(f, fieldnames=fields)
                 writer.writeheader()
                 writer.writerows(rows)
             paths.append(path)

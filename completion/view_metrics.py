@@ -11,9 +11,13 @@ Chamfer metrics are computed in the partial's normalised frame, as in the paper:
 and the GT are mapped with the PARTIAL's T_p, S_p (`completion.normalize.fit_partial`), so
 distances are in units of the partial's max radius. Per sample: L2 Chamfer x 1000 (the paper's
 tables), L1 Chamfer x 1000 and the F-score at 0.01 normalised units (1% of the partial's radius).
-The yardstick for grasping is in metres, in the world frame (completion.metrics, as in a `bench
-run` trial record): p50 / p90 mm from the predicted points to the GT surface sample, and the
-coverage of the hidden GT surface within 5 mm.
+Beside them, `cd_l2_x1000_trained_frame`: the L2 Chamfer x 1000 in the frame the completer was
+trained to predict in (Table III): the partial's frame for the paper's normalisation (equal to
+`cd_l2_x1000`), the GT's own centroid and radius for the baseline normalisation (the network's
+output is its prediction taken back to the partial's frame, which the completer placed with the
+partial's T_p, S_p). The yardstick for grasping is in metres, in the world frame
+(completion.metrics, as in a `bench run` trial record): p50 / p90 mm from the predicted points
+to the GT surface sample, and the coverage of the hidden GT surface within 5 mm.
 
 Datasets: a `completion.dataset.write_shards` folder in the world frame with a views.csv (one row
 per pair, in shard order: object_id, camera position, ...), as written by
@@ -25,7 +29,7 @@ from __future__ import annotations
 import csv
 import json
 from collections import defaultdict
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +39,7 @@ from tqdm import tqdm
 from completion.completer import Completer, CompletionResult
 from completion.metrics import ACCURACY_FIELDS, surface_accuracy
 from completion.mirror import MirrorCompleter
-from completion.normalize import fit_partial
+from completion.normalize import GtNormMode, fit_partial, normalize_pair
 from completion.pointops import chamfer_distance_np, fscore_np
 
 VIEWS_FILE = "views.csv"
@@ -50,6 +54,7 @@ VIEW_FIELDS = (
     "median_gt_distance_mm",
 )
 METRICS = ("cd_l2_x1000", "cd_l1_x1000", "fscore_0.01", *ACCURACY_FIELDS)
+TRAINED_FRAME_CD = "cd_l2_x1000_trained_frame"  # a column of the rows files, not of the tables
 FSCORE_THRESHOLD = 0.01
 
 # (partial_world (N, 3), camera_pos_world (3,)) -> the proposal (merged and predicted points).
@@ -108,18 +113,29 @@ def completer_method(completer: Completer) -> Method:
 
 
 def view_metrics(
-    proposal: CompletionResult, gt_world: np.ndarray, partial_world: np.ndarray
+    proposal: CompletionResult,
+    gt_world: np.ndarray,
+    partial_world: np.ndarray,
+    trained_norm: GtNormMode = "paper",
 ) -> dict[str, float]:
     """The METRICS of one proposal against the GT: Chamfer and F-score of the merged cloud in the
-    partial's normalised frame, surface accuracy of the predicted points in mm."""
+    partial's normalised frame, surface accuracy of the predicted points in mm; and
+    TRAINED_FRAME_CD for a completer trained with the GT normalised by `trained_norm`."""
     norm = fit_partial(partial_world)
     pred, gt = norm.apply(proposal.merged_world), norm.apply(gt_world)
     accuracy = surface_accuracy(proposal.predicted_world, partial_world, gt_world)
+    cd_l2 = 1000.0 * chamfer_distance_np(pred, gt, "l2")
+    if trained_norm == "paper":
+        trained_frame = cd_l2
+    else:
+        _, gt_trained, _ = normalize_pair(partial_world, gt_world, trained_norm)
+        trained_frame = 1000.0 * chamfer_distance_np(pred, gt_trained, "l2")
     return {
-        "cd_l2_x1000": 1000.0 * chamfer_distance_np(pred, gt, "l2"),
+        "cd_l2_x1000": cd_l2,
         "cd_l1_x1000": 1000.0 * chamfer_distance_np(pred, gt, "l1"),
         "fscore_0.01": fscore_np(pred, gt, FSCORE_THRESHOLD),
         **accuracy.columns(),
+        TRAINED_FRAME_CD: trained_frame,
     }
 
 
@@ -128,9 +144,12 @@ def evaluate(
     methods: dict[str, Method],
     max_views_per_object: int | None = None,
     progress: bool = False,
+    trained_norms: Mapping[str, GtNormMode] | None = None,
 ) -> list[dict[str, float | str]]:
-    """Per-view rows {object_id, method, view, *METRICS} for every method on the dataset at
-    `root` (the first `max_views_per_object` views of each object, or all)."""
+    """Per-view rows {object_id, method, view, *METRICS, TRAINED_FRAME_CD} for every method on
+    the dataset at `root` (the first `max_views_per_object` views of each object, or all);
+    `trained_norms`: the GT normalisation a method was trained with (default "paper")."""
+    norms = trained_norms or {}
     rows: list[dict[str, float | str]] = []
     seen: dict[str, int] = defaultdict(int)
     for view in tqdm(iter_views(root), desc=Path(root).name, unit="view", disable=not progress):
@@ -140,7 +159,9 @@ def evaluate(
         seen[view.object_id] += 1
         for name, method in methods.items():
             proposal = method(view.partial_world, view.camera_pos_world)
-            metrics = view_metrics(proposal, view.gt_world, view.partial_world)
+            metrics = view_metrics(
+                proposal, view.gt_world, view.partial_world, norms.get(name, "paper")
+            )
             rows.append({"object_id": view.object_id, "method": name, "view": index, **metrics})
     return rows
 

@@ -15,16 +15,19 @@ from assets.paths import DataPaths
 from benchmark.data.completion import generate
 from benchmark.data.completion_views import CompletionDataConfig, ViewSampling, sample_viewpoint
 from benchmark.perception.sensor import look_at
+from completion.completer import CompletionResult
 from completion.dataset import NpzShardDataset
 from completion.normalize import fit_partial
 from completion.pointops import chamfer_distance_np
 from completion.view_metrics import (
+    TRAINED_FRAME_CD,
     evaluate,
     iter_views,
     mean_over_objects,
     mirror_method,
     no_completion,
     per_object,
+    view_metrics,
 )
 
 OBJECT = "009_gelatin_box"
@@ -131,6 +134,23 @@ def test_evaluate_is_finite_and_matches_a_direct_chamfer(dataset) -> None:
     assert means["none"]["n_objects"] == 1
     expected = np.mean([r["cd_l2_x1000"] for r in rows if r["method"] == "none"])
     assert means["none"]["cd_l2_x1000"] == pytest.approx(expected)
+
+
+def test_the_trained_frame_chamfer_measures_a_baseline_network_where_it_predicts(dataset) -> None:
+    out, _ = dataset
+    view = next(iter_views(out / "train"))
+    norm_p, norm_gt = fit_partial(view.partial_world), fit_partial(view.gt_world)
+    # A perfect baseline-normalised network outputs the GT in the GT's own frame; the completer
+    # places it with the partial's frame (it knows no other at inference).
+    predicted = norm_p.invert(norm_gt.apply(view.gt_world))
+    proposal = CompletionResult(
+        merged_world=predicted, predicted_world=predicted, observed_world=view.partial_world
+    )
+    placed = view_metrics(proposal, view.gt_world, view.partial_world, "baseline")
+    assert placed[TRAINED_FRAME_CD] == pytest.approx(0.0, abs=1e-9)  # the right shape
+    assert placed["cd_l2_x1000"] > 1.0  # in the wrong place for a grasp
+    paper = view_metrics(proposal, view.gt_world, view.partial_world)
+    assert paper[TRAINED_FRAME_CD] == paper["cd_l2_x1000"] == placed["cd_l2_x1000"]
 
 
 def test_benchmark_viewpoints_are_the_trials_own_observation(tmp_path, ycb_root) -> None:

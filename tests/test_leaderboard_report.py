@@ -118,7 +118,11 @@ def test_paper_tables_means_spread_and_orders(tmp_path: Path) -> None:
     def rows(folder: str, split: str, cd: float) -> None:
         path = tmp_path / folder / "rows" / f"{split}__network.csv"
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(f"# cmd\nobject_id,cd_l2_x1000\na,{cd - 1}\na,{cd + 1}\nb,{cd}\n")
+        trained = cd / 2  # another frame: another value (equal for the paper's normalisation)
+        path.write_text(
+            f"# cmd\nobject_id,cd_l2_x1000,cd_l2_x1000_trained_frame\n"
+            f"a,{cd - 1},{trained}\na,{cd + 1},{trained}\nb,{cd},{trained}\n"
+        )
 
     for folder, cd in {
         "pointr": 3.0,
@@ -137,11 +141,17 @@ def test_paper_tables_means_spread_and_orders(tmp_path: Path) -> None:
     )
     assert table.loc["pointr", "seen mean"] == 4.0 and table.loc["pointr", "seen half range"] == 1.0
     assert table.loc["pointr", "unseen seeds"] == 1
-    assert order_holds(table, ("pointr", "3dsgrasp-d"), "seen mean") == "holds"
-    assert order_holds(table, ("3dsgrasp-d", "pointr"), "seen mean").startswith("does not hold")
-    assert order_holds(table, ("pointr", "3dsgrasp-d"), "unseen mean") == "not measured"
+    assert table.loc["pointr", "seen trained frame mean"] == 2.0
+    assert order_holds(table, ("pointr", "3dsgrasp-d"), "seen") == "holds"  # 4 ± 1 vs 2 ± 0
+    assert order_holds(table, ("3dsgrasp-d", "pointr"), "seen").startswith("does not hold")
+    assert order_holds(table, ("pointr", "3dsgrasp-d"), "unseen") == "not measured"
+    close = table.copy()
+    close.loc["3dsgrasp-d", "seen mean"] = 3.5  # 0.5 below A, inside A's spread of 1
+    assert order_holds(close, ("pointr", "3dsgrasp-d"), "seen") == (
+        "holds in the means; pointr vs 3dsgrasp-d within the seeds' spread"
+    )
     text = paper_tables_markdown(table, "bench leaderboard table")
-    assert "| `pointr` | 1.15 | 4.00 ± 1.00 | 9.00 | 2 |" in text
+    assert "| `pointr` | 1.15 | 4.00 ± 1.00 | 9.00 | 2.00 ± 0.50 | 4.50 | 2 |" in text
 
 
 def test_loss_curves_plot_every_log_present(tmp_path: Path) -> None:

@@ -234,9 +234,17 @@ def run_eval(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     methods = eval_job.make_methods(names, args.checkpoint)
+    norms = {"network": eval_job.trained_norm(args.checkpoint)} if "network" in methods else {}
     command = command_line()
     for path in eval_job.write_rows(
-        args.data, methods, args.out, command, splits, args.max_views_per_object
+        args.data,
+        methods,
+        args.out,
+        command,
+        splits,
+        args.max_views_per_object,
+        progress=sys.stderr.isatty(),  # no bars in a log
+        trained_norms=norms,
     ):
         print(path, flush=True)
     return 0

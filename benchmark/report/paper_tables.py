@@ -17,10 +17,15 @@ import numpy as np
 import pandas as pd
 
 from benchmark.results.files import markdown_table
+from completion.view_metrics import TRAINED_FRAME_CD
 
 PAPER_TABLES_MD = "paper_tables.md"
 LOSS_CURVES_PNG = "loss_curves.png"
 SPLITS = {"holdout_views": "seen", "holdout_models": "unseen"}
+# The two Chamfer columns of the rows files: placed in the partial's frame (what a grasp gets),
+# and in the frame the network was trained to predict in (the GT's own for the baseline
+# normalisation: the paper's Table III).
+FRAMES = {"cd_l2_x1000": "", TRAINED_FRAME_CD: " trained frame"}
 # The paper's numbers (L2 CD x 1000, its data): Table I, II, III.
 PAPER = {
     "foldingnet": 2.28,
@@ -49,38 +54,54 @@ class Trained:
     folders: tuple[str, ...]
 
 
-def mean_cd(path: Path) -> float:
-    """The mean over objects of each object's mean L2 CD x 1000 in one rows file (NaN if none)."""
+def mean_cd(path: Path, column: str = "cd_l2_x1000") -> float:
+    """The mean over objects of each object's mean `column` in one rows file (NaN if none)."""
     if not path.is_file():
         return float("nan")
     rows = pd.read_csv(path, comment="#")
-    return float(rows.groupby("object_id")["cd_l2_x1000"].mean().mean())
+    if column not in rows:
+        return float("nan")
+    return float(rows.groupby("object_id")[column].mean().mean())
 
 
 def cd_table(networks: Sequence[Trained], root: Path) -> pd.DataFrame:
-    """One row per network: per split the seeds' values, their mean and half range."""
+    """One row per network: per split and frame (`<split><frame>`, FRAMES) the number of seeds
+    measured, their mean and half range."""
     out = {}
     for net in networks:
         row: dict[str, object] = {"paper": PAPER.get(net.name, float("nan"))}
         for split, label in SPLITS.items():
-            values = [mean_cd(root / f / "rows" / f"{split}__network.csv") for f in net.folders]
-            done = [v for v in values if np.isfinite(v)]
-            row[f"{label} seeds"] = len(done)
-            row[f"{label} mean"] = float(np.mean(done)) if done else float("nan")
-            row[f"{label} half range"] = (max(done) - min(done)) / 2 if len(done) > 1 else 0.0
+            for column, frame in FRAMES.items():
+                paths = [root / f / "rows" / f"{split}__network.csv" for f in net.folders]
+                done = [v for v in (mean_cd(p, column) for p in paths) if np.isfinite(v)]
+                key = label + frame
+                row[f"{key} seeds"] = len(done)
+                row[f"{key} mean"] = float(np.mean(done)) if done else float("nan")
+                row[f"{key} half range"] = (max(done) - min(done)) / 2 if len(done) > 1 else 0.0
         out[net.name] = row
     return pd.DataFrame.from_dict(out, orient="index")
 
 
-def order_holds(table: pd.DataFrame, order: Sequence[str], column: str) -> str:
-    """'holds', 'does not hold (...)' or 'not measured' for an order (worst first) of `column`."""
+def order_holds(table: pd.DataFrame, order: Sequence[str], key: str) -> str:
+    """Whether an order (worst first) holds in the means of `<key> mean`: 'holds', 'holds in
+    the means; ... within the seeds' spread' (two neighbours closer than the sum of their half
+    ranges over training seeds), 'does not hold (...)' or 'not measured'."""
+    column = f"{key} mean"
     if any(name not in table.index or not np.isfinite(table.loc[name, column]) for name in order):
         return "not measured"
     values = [float(table.loc[name, column]) for name in order]
-    if all(a > b for a, b in zip(values, values[1:], strict=False)):
-        return "holds"
-    ranked = " > ".join(name for _, name in sorted(zip(values, order, strict=True), reverse=True))
-    return f"does not hold (here: {ranked})"
+    if not all(a > b for a, b in zip(values, values[1:], strict=False)):
+        ranked = sorted(zip(values, order, strict=True), reverse=True)
+        return f"does not hold (here: {' > '.join(name for _, name in ranked)})"
+    spread = [float(table.loc[name, f"{key} half range"]) for name in order]
+    close = [
+        f"{order[k]} vs {order[k + 1]}"
+        for k in range(len(order) - 1)
+        if values[k] - values[k + 1] <= spread[k] + spread[k + 1]
+    ]
+    if close:
+        return f"holds in the means; {', '.join(close)} within the seeds' spread"
+    return "holds"
 
 
 def paper_tables_markdown(table: pd.DataFrame, command: str) -> str:
@@ -88,25 +109,38 @@ def paper_tables_markdown(table: pd.DataFrame, command: str) -> str:
         [
             f"`{name}`",
             f"{row['paper']:.2f}",
-            _mean(row, "seen"),
-            _mean(row, "unseen"),
+            *(_mean(row, label + frame) for frame in FRAMES.values() for label in SPLITS.values()),
             str(int(row["seen seeds"])),
         ]
         for name, row in table.iterrows()
     ]
-    header = ["network", "paper (its data)", "seen views", "unseen objects", "seeds"]
-    orders = [
-        f"- {title}: seen {order_holds(table, order, 'seen mean')}; unseen "
-        f"{order_holds(table, order, 'unseen mean')}"
-        for title, order in ORDERS.items()
-    ]
+    header = [
+        "network", "paper (its data)", "seen views", "unseen objects",
+        "seen views, trained frame", "unseen objects, trained frame", "seeds",
+    ]  # fmt: skip
+    orders = []
+    for title, order in ORDERS.items():
+        # Table III compares normalisations: in the partial's frame too (where a grasp needs
+        # the shape); the others train in that frame alone.
+        frames = FRAMES.values() if title.startswith("Table III") else [" trained frame"]
+        for frame in frames:
+            where = {"": ", placed by the partial's frame", " trained frame": ""}[frame]
+            orders.append(
+                f"- {title}{where}: seen {order_holds(table, order, 'seen' + frame)}; "
+                f"unseen {order_holds(table, order, 'unseen' + frame)}"
+            )
     return "\n".join(
         [
             "# The paper's Tables I-III on this project's data (L2 CD x 1000)",
             "",
             f"Command: `{command}`",
             "",
-            "Mean over objects of the per-object mean; ± half the range over training seeds.",
+            "Mean over objects of the per-object mean; ± half the range over training seeds. "
+            "Seen: held-out views of the training objects; unseen: the objects no network "
+            "trained on. In the partial's normalised frame (as the paper reports CD), the "
+            "prediction placed as at inference; trained frame: in the frame the network learnt "
+            "to predict in (the GT's own for the baseline normalisation, which the paper's "
+            "Table III reports; the same as the first for the others).",
             "",
             markdown_table(pd.DataFrame(rows, columns=header), index=False),
             "",
