@@ -162,3 +162,15 @@ def test_loss_curves_plot_every_log_present(tmp_path: Path) -> None:
     out = tmp_path / "curves.png"
     assert save_loss_curves({"a": log, "b": tmp_path / "missing.csv"}, out) == 1
     assert out.stat().st_size > 0
+
+
+def test_curve_table_says_how_flat_the_held_out_loss_ends(tmp_path: Path) -> None:
+    from benchmark.report.paper_tables import curve_markdown, curve_table
+
+    log = tmp_path / "log.csv"
+    log.write_text("epoch,loss_dense,val_loss_dense\n0,0.05,0.050\n1,0.03,0.040\n2,0.02,0.038\n")
+    curves = curve_table({"net": log, "gone": tmp_path / "missing.csv"})
+    assert list(curves.index) == ["net"] and curves.loc["net", "epochs"] == 3
+    assert curves.loc["net", "last epoch %"] == pytest.approx(-5.0)
+    assert curves.loc["net", "last two epochs %"] == pytest.approx(-24.0)
+    assert "| `net` | 3 | 0.0380 | -5.0 | -24.0 |" in "\n".join(curve_markdown(curves))

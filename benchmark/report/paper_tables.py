@@ -158,6 +158,43 @@ def _mean(row: pd.Series, label: str) -> str:
     return f"{mean:.2f}" + (f" ± {spread:.2f}" if row[f"{label} seeds"] > 1 else "")
 
 
+def curve_table(logs: dict[str, Path]) -> pd.DataFrame:
+    """Per exported network (label -> log.csv; missing skipped): epochs, the last held-out dense
+    loss and its relative change over the last epoch and the last two (flat: near 0)."""
+    out = {}
+    for label, log in logs.items():
+        if not log.is_file():
+            continue
+        rows = pd.read_csv(log)
+        val = rows.get("val_loss_dense", pd.Series(dtype=float)).dropna().tolist()
+        last = val[-1] if val else float("nan")
+        out[label] = {
+            "epochs": len(rows),
+            "held-out dense loss": last,
+            "last epoch %": 100 * (last / val[-2] - 1) if len(val) > 1 else float("nan"),
+            "last two epochs %": 100 * (last / val[-3] - 1) if len(val) > 2 else float("nan"),
+        }
+    return pd.DataFrame.from_dict(out, orient="index")
+
+
+def curve_markdown(curves: pd.DataFrame) -> list[str]:
+    """The curves' table as markdown lines (nothing when no network is exported)."""
+    if curves.empty:
+        return []
+    rows = [
+        [f"`{label}`", str(int(r["epochs"])), f"{r['held-out dense loss']:.4f}",
+         f"{r['last epoch %']:+.1f}", f"{r['last two epochs %']:+.1f}"]
+        for label, r in curves.iterrows()
+    ]  # fmt: skip
+    header = ["export", "epochs", "held-out dense L1", "change, last epoch %", "last two %"]
+    return [
+        f"## Where training flattens ([{LOSS_CURVES_PNG}]({LOSS_CURVES_PNG}))",
+        "",
+        markdown_table(pd.DataFrame(rows, columns=header), index=False),
+        "",
+    ]
+
+
 def save_loss_curves(logs: dict[str, Path], path: Path) -> int:
     """Training (solid) and held-out (dashed) dense Chamfer loss per epoch of every exported
     network's log.csv in `logs` (label -> file; missing files skipped); returns how many."""
@@ -193,5 +230,6 @@ def write_paper_tables(
     out.mkdir(parents=True, exist_ok=True)
     save_loss_curves(logs, out / LOSS_CURVES_PNG)
     path = out / PAPER_TABLES_MD
-    path.write_text(paper_tables_markdown(table, command))
+    text = paper_tables_markdown(table, command)
+    path.write_text("\n".join([text, *curve_markdown(curve_table(logs))]))
     return path
