@@ -35,6 +35,8 @@ def test_every_step_is_a_bench_command_after_the_steps_it_waits_for() -> None:
     runs = [s for s in steps if s.section == "run"]
     assert len(runs) == len(plan.benchmark.ten_seeds) + len(plan.benchmark.ycb_seeds)
     assert all(set(s.after) == firsts for s in runs)  # gpd+<name> needs every first seed
+    # The extrude plug-in imports from the checkout: the printed line says so.
+    assert all(s.command().startswith("PYTHONPATH=. bench run ") for s in runs)
     # Further seeds come last: they never hold up the benchmark's runs.
     further = [k for k, s in enumerate(steps) if s.section == "seeds"]
     assert further and min(further) > max(steps.index(s) for s in runs)
@@ -123,3 +125,13 @@ def test_a_failed_step_is_reported_and_what_waits_for_it_is_not_run(tmp_path: Pa
     assert (out / "other").is_file()  # what does not wait for it still runs
     assert any(line.startswith("  failed: bad (exit 3): see ") for line in said)
     assert "  not run: after_bad (waits for bad, which failed)" in said
+
+
+def test_a_step_runs_with_its_environment(tmp_path: Path) -> None:
+    mark = tmp_path / "mark"
+    script = f"import os; open({str(mark)!r}, 'w').write(os.environ['PYTHONPATH'])"
+    argv = (sys.executable, "-c", script)
+    step = Step("env", "run", argv, mark.is_file, env=(("PYTHONPATH", "."),))
+    assert step.command().startswith("PYTHONPATH=. ")
+    assert run_steps([step], 1, tmp_path / "logs", lambda line: None, poll_s=0.05) == 0
+    assert mark.read_text() == "."

@@ -64,16 +64,18 @@ SECTIONS = {
 @dataclass(frozen=True)
 class Step:
     """One command; `name` is unique and a file name (its log), `after` the steps it waits for,
-    `done` whether its results are all there."""
+    `done` whether its results are all there, `env` variables the command needs."""
 
     name: str
     section: str
     argv: tuple[str, ...]
     done: Callable[[], bool] = field(compare=False)
     after: tuple[str, ...] = ()
+    env: tuple[tuple[str, str], ...] = ()
 
     def command(self) -> str:
-        return shlex.join(self.argv)
+        """The line to type: `VAR=value ... bench ...`."""
+        return " ".join([*(f"{k}={shlex.quote(v)}" for k, v in self.env), shlex.join(self.argv)])
 
 
 def _files_exist(*paths: Path) -> Callable[[], bool]:
@@ -143,6 +145,8 @@ def leaderboard_steps(
             )
         )
     benchmarked = tuple(s.name for s in first if s.name.startswith("train-"))
+    # A plug-in method (name=module:factory) imports from the checkout.
+    plug_ins = any("=" in spec for spec in plan.methods())
     runs = [
         Step(
             f"run-{folder}",
@@ -150,6 +154,7 @@ def leaderboard_steps(
             tuple(run_command(plan, objects_flag, folder, seed)),
             _run_done(Path(plan.benchmark.out) / folder, plan.methods()),
             benchmarked,
+            (("PYTHONPATH", "."),) if plug_ins else (),
         )
         for objects_flag, folder, seed in run_folders(plan)
     ]
@@ -237,6 +242,7 @@ def _bench() -> str:
 def _start(step: Step, log: Path) -> tuple[subprocess.Popen[bytes], IO[bytes]]:
     log_file = log.open("ab")
     argv = [_bench(), *step.argv[1:]] if step.argv[0] == "bench" else list(step.argv)
-    env = {**os.environ, **thread_variables(1)}  # one core per step: the queue sets the pace
+    # One core per step: the queue sets the pace.
+    env = {**os.environ, **thread_variables(1), **dict(step.env)}
     proc = subprocess.Popen(argv, stdout=log_file, stderr=subprocess.STDOUT, env=env)
     return proc, log_file
