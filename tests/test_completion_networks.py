@@ -157,8 +157,9 @@ def test_train_refuses_a_variant_for_a_network_without_one(tmp_path: Path) -> No
 
 
 def test_a_second_training_of_one_run_folder_is_refused(tmp_path: Path) -> None:
-    from benchmark.cli.completion import TRAIN_LOCK, CompletionInputError
+    from benchmark.cli.completion import CompletionInputError
     from benchmark.results.files import folder_lock
+    from benchmark.results.run_folder import TRAIN_LOCK
 
     data = tmp_path / "d" / "train"
     write_shards(data, _world_pairs(2, 64, 128), frame="world")

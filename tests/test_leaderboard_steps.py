@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from benchmark.cli.main import build_parser
-from benchmark.run.leaderboard import Step, leaderboard_steps, print_steps, run_steps
+from benchmark.run.leaderboard import Step, leaderboard_steps, print_steps, progress, run_steps
 from completion.leaderboard import LEADERBOARD_DIR, load_plan
 
 OBJECTS = ["obj_a", "obj_b", "obj_c"]
@@ -135,3 +135,22 @@ def test_a_step_runs_with_its_environment(tmp_path: Path) -> None:
     assert step.command().startswith("PYTHONPATH=. ")
     assert run_steps([step], 1, tmp_path / "logs", lambda line: None, poll_s=0.05) == 0
     assert mark.read_text() == "."
+
+
+def test_status_says_how_far_a_step_is(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from benchmark.results.files import folder_lock
+    from benchmark.results.run_folder import TRAIN_LOCK
+
+    monkeypatch.chdir(tmp_path)
+    steps = {s.name: s for s in _plan_steps()}
+    assert progress(steps["train-pcn"]) == "not started"
+    run = tmp_path / "R" / "pcn"  # the run folder under the runs root R
+    run.mkdir(parents=True)
+    (run / "log.csv").write_text("epoch,loss\n0,1\n1,1\n2,1\n")
+    assert progress(steps["train-pcn"]) == "stopped, 3 of 8 epochs"
+    with folder_lock(run, TRAIN_LOCK):
+        assert progress(steps["train-pcn"]) == "running, 3 of 8 epochs"
+    folder = tmp_path / load_plan().benchmark.out / "ten-seed0"
+    folder.mkdir(parents=True)
+    (folder / "trials.csv").write_text("header\nrow\nrow\n")
+    assert progress(steps["run-ten-seed0"]) == "stopped, 2 trials"

@@ -18,9 +18,8 @@ from pathlib import Path
 from assets.errors import UserError
 from assets.paths import DataPaths
 from benchmark.results.files import FolderBusy, folder_lock
+from benchmark.results.run_folder import TRAIN_LOCK
 from benchmark.results.run_json import command_as_typed
-
-TRAIN_LOCK = "train.lock"  # in the run folder, held while a training writes it
 
 
 class CompletionInputError(UserError, ValueError):

@@ -3,8 +3,8 @@
 `commands` prints every command that makes it, in order (benchmark/run/leaderboard.py): the data,
 each network's training and export and its accuracy on the held-out views, the references'
 accuracy, the `bench run` folders, the further training seeds. `run` runs those not done yet, a
-few side by side, each resuming its own work. `table` writes the leaderboard from what they left
-(benchmark/report/leaderboard.py).
+few side by side, each resuming its own work; `status` says how far each is. `table` writes the
+leaderboard from what they left (benchmark/report/leaderboard.py).
 """
 
 from __future__ import annotations
@@ -31,6 +31,9 @@ def add_leaderboard(sub: Subparsers) -> None:
     commands = steps.add_parser("commands", help="print every command of the leaderboard")
     _add_roots(commands)
     commands.set_defaults(func=_cmd_commands)
+    status = steps.add_parser("status", help="how far each step of the leaderboard is")
+    _add_roots(status)
+    status.set_defaults(func=_cmd_status)
     run = steps.add_parser(
         "run",
         help="run every command of the leaderboard not done yet, --jobs at a time (resumable: "
@@ -109,6 +112,14 @@ def _cmd_commands(args: argparse.Namespace) -> int:
     from benchmark.run.leaderboard import print_steps
 
     print_steps(_steps(args))
+    return 0
+
+
+def _cmd_status(args: argparse.Namespace) -> int:
+    from benchmark.run.leaderboard import progress
+
+    for step in _steps(args):
+        print(f"{step.name}: {progress(step)}")
     return 0
 
 

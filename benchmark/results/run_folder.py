@@ -15,6 +15,9 @@ from assets.errors import UserError
 
 RUN_JSON = "run.json"
 TRIALS_CSV = "trials.csv"
+# Held while a process writes a folder: a `bench run` folder, a `bench completion train` run.
+RUN_LOCK = "run.lock"
+TRAIN_LOCK = "train.lock"
 
 
 class RunError(UserError, ValueError):

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+from benchmark.results.files import FolderBusy, folder_lock
+from benchmark.results.run_folder import RUN_LOCK, TRAIN_LOCK, TRIALS_CSV
 from benchmark.results.run_json import is_complete
 from benchmark.run.signals import sigterm_interrupts
 from benchmark.run.threads import thread_variables
@@ -173,6 +175,34 @@ def print_steps(steps: Sequence[Step], say: Callable[[str], None] = print) -> No
             section = step.section
             say(f"# {SECTIONS[section]}")
         say(step.command())
+
+
+def progress(step: Step) -> str:
+    """How far a step is: "done"; else whether a process is at it (it holds its folder's lock)
+    and a training's epochs in its run folder's log.csv, a `bench run` folder's trials."""
+    if step.done():
+        return "done"
+    argv = list(step.argv)
+    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else None
+    if out is None or not out.is_dir():
+        return "not started"
+    training = argv[1:3] == ["completion", "train"]
+    state = "running" if _busy(out, TRAIN_LOCK if training else RUN_LOCK) else "stopped"
+    if training and (out / "log.csv").is_file():
+        epochs = len((out / "log.csv").read_text().splitlines()) - 1
+        return f"{state}, {epochs} of {argv[argv.index('--epochs') + 1]} epochs"
+    if argv[1] == "run" and (out / TRIALS_CSV).is_file():
+        with (out / TRIALS_CSV).open() as f:
+            return f"{state}, {sum(1 for _ in f) - 1} trials"
+    return state
+
+
+def _busy(folder: Path, lock: str) -> bool:
+    try:
+        with folder_lock(folder, lock):
+            return False
+    except FolderBusy:
+        return True
 
 
 def run_steps(

@@ -43,7 +43,7 @@ from benchmark.methods.registry import (
     resolve_method,
 )
 from benchmark.results.files import FolderBusy, folder_lock, write_json
-from benchmark.results.run_folder import RUN_JSON, TRIALS_CSV, RunError, io_error
+from benchmark.results.run_folder import RUN_JSON, RUN_LOCK, TRIALS_CSV, RunError, io_error
 from benchmark.results.run_json import (
     check_compatible,
     check_identities,
@@ -247,10 +247,10 @@ def _job_rows_into(out_dir: Path, config: RunConfig, built: dict[str, BuiltObjec
 
 @contextlib.contextmanager
 def _folder_lock(out_dir: Path) -> Iterator[None]:
-    """An exclusive lock on out_dir/run.lock: two runs appending to one trials.csv could each
+    """An exclusive lock on out_dir/RUN_LOCK: two runs appending to one trials.csv could each
     write the same trial."""
     try:
-        with folder_lock(out_dir, "run.lock"):
+        with folder_lock(out_dir, RUN_LOCK):
             yield
     except FolderBusy as exc:
         raise RunError(
