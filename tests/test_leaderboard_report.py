@@ -90,6 +90,8 @@ def test_table_rates_gains_accuracy_groups_and_rank_check(tmp_path: Path) -> Non
     assert table.loc["gpd+bad", "ycb gain_high"] < 0 < table.loc["gpd+good", "ycb gain_low"]
     assert rank_inversions(table) == []
     text = leaderboard_markdown(table, "bench leaderboard table")
+    # Ranked by success: good (80% on all YCB), gpd (50%), bad (40%).
+    assert text.index("| `gpd+good` |") < text.index("| `gpd` |") < text.index("| `gpd+bad` |")
     # ten: CD, p50, p90, coverage; other: the same; held-out objects: none for this entry.
     assert "| `gpd+good` | 1.00 | 1.00 | 3.00 | 0.500 | 1.00 | 1.00 | 9.00 | 0.500 |  |  |" in text
     assert "+30.0 [" in text and "needs 4 or more learned completers" in text

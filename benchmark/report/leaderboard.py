@@ -204,11 +204,21 @@ def _accuracy_cells(row: pd.Series) -> list[str]:
     return cells
 
 
+def ranked(table: pd.DataFrame) -> pd.DataFrame:
+    """The rows by all-YCB success, then success on the ten, best first; unmeasured last, in
+    their order."""
+    keys = [c for c in ("ycb rate", "ten rate") if c in table]
+    if not keys:
+        return table
+    return table.sort_values(keys, ascending=False, na_position="last", kind="stable")
+
+
 def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
     """The leaderboard as markdown: accuracy on the held-out views, then success and gain on the
-    same rows; Spearman and the rank check beneath."""
+    same rows, best first (all-YCB success, then success on the ten; the plan's order where
+    neither is measured); Spearman and the rank check beneath."""
     accuracy, success = [], []
-    for method, row in table.iterrows():
+    for method, row in ranked(table).iterrows():
         accuracy.append([f"`{method}`", *_accuracy_cells(row)])
         success.append(
             [
