@@ -17,12 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from completion.completer import NetworkCompleter
+from completion.eval_columns import METRICS, TRAINED_FRAME_CD
+from completion.metrics import ACCURACY_FIELDS
 from completion.normalize import GtNormMode
 from completion.training import load_checkpoint
 from completion.view_metrics import (
-    ACCURACY_FIELDS,
-    METRICS,
-    TRAINED_FRAME_CD,
     Method,
     completer_method,
     evaluate,

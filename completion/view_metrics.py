@@ -37,7 +37,8 @@ import numpy as np
 from tqdm import tqdm
 
 from completion.completer import Completer, CompletionResult
-from completion.metrics import ACCURACY_FIELDS, surface_accuracy
+from completion.eval_columns import METRICS, TRAINED_FRAME_CD
+from completion.metrics import surface_accuracy
 from completion.mirror import MirrorCompleter
 from completion.normalize import GtNormMode, fit_partial, normalize_pair
 from completion.pointops import chamfer_distance_np, fscore_np
@@ -53,8 +54,6 @@ VIEW_FIELDS = (
     "n_segmented",
     "median_gt_distance_mm",
 )
-METRICS = ("cd_l2_x1000", "cd_l1_x1000", "fscore_0.01", *ACCURACY_FIELDS)
-TRAINED_FRAME_CD = "cd_l2_x1000_trained_frame"  # a column of the rows files, not of the tables
 FSCORE_THRESHOLD = 0.01
 
 # (partial_world (N, 3), camera_pos_world (3,)) -> the proposal (merged and predicted points).

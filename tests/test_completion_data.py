@@ -17,10 +17,10 @@ from benchmark.data.completion_views import CompletionDataConfig, ViewSampling, 
 from benchmark.perception.sensor import look_at
 from completion.completer import CompletionResult
 from completion.dataset import NpzShardDataset
+from completion.eval_columns import TRAINED_FRAME_CD
 from completion.normalize import fit_partial
 from completion.pointops import chamfer_distance_np
 from completion.view_metrics import (
-    TRAINED_FRAME_CD,
     evaluate,
     iter_views,
     mean_over_objects,

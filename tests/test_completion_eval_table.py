@@ -3,8 +3,8 @@
 import csv
 import math
 
+from completion.eval_columns import METRICS
 from completion.eval_job import write_table
-from completion.view_metrics import METRICS
 
 
 def _write_rows(out, split, method, command, rows) -> None:

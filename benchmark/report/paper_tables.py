@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark.results.files import markdown_table
-from completion.view_metrics import TRAINED_FRAME_CD
+from completion.eval_columns import TRAINED_FRAME_CD
 
 PAPER_TABLES_MD = "paper_tables.md"
 LOSS_CURVES_PNG = "loss_curves.png"
