@@ -143,7 +143,8 @@ def test_status_says_how_far_a_step_is(tmp_path: Path, monkeypatch: pytest.Monke
 
     monkeypatch.chdir(tmp_path)
     steps = {s.name: s for s in _plan_steps()}
-    assert progress(steps["train-pcn"]) == "not started"
+    assert progress(steps["train-pcn"]) == "not done"
+    assert progress(steps["accuracy-pcn"]) == "not done"
     run = tmp_path / "R" / "pcn"  # the run folder under the runs root R
     run.mkdir(parents=True)
     (run / "log.csv").write_text("epoch,loss\n0,1\n1,1\n2,1\n")

@@ -178,20 +178,21 @@ def print_steps(steps: Sequence[Step], say: Callable[[str], None] = print) -> No
 
 
 def progress(step: Step) -> str:
-    """How far a step is: "done"; else whether a process is at it (it holds its folder's lock)
-    and a training's epochs in its run folder's log.csv, a `bench run` folder's trials."""
+    """How far a step is: "done", "not done", or for a training or a `bench run` whether a
+    process is at it (it holds its folder's lock) with the epochs in its log.csv or the trials
+    in its trials.csv."""
     if step.done():
         return "done"
     argv = list(step.argv)
-    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else None
-    if out is None or not out.is_dir():
-        return "not started"
-    training = argv[1:3] == ["completion", "train"]
+    training, benchmark = argv[1:3] == ["completion", "train"], argv[1] == "run"
+    out = Path(argv[argv.index("--out") + 1])
+    if not (training or benchmark) or not out.is_dir():
+        return "not done"
     state = "running" if _busy(out, TRAIN_LOCK if training else RUN_LOCK) else "stopped"
     if training and (out / "log.csv").is_file():
         epochs = len((out / "log.csv").read_text().splitlines()) - 1
         return f"{state}, {epochs} of {argv[argv.index('--epochs') + 1]} epochs"
-    if argv[1] == "run" and (out / TRIALS_CSV).is_file():
+    if benchmark and (out / TRIALS_CSV).is_file():
         with (out / TRIALS_CSV).open() as f:
             return f"{state}, {sum(1 for _ in f) - 1} trials"
     return state
