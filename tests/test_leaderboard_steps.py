@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -142,16 +143,19 @@ def test_status_says_how_far_a_step_is(tmp_path: Path, monkeypatch: pytest.Monke
     from benchmark.results.run_folder import TRAIN_LOCK
 
     monkeypatch.chdir(tmp_path)
-    steps = {s.name: s for s in _plan_steps()}
-    assert progress(steps["train-pcn"]) == "not done"
-    assert progress(steps["accuracy-pcn"]) == "not done"
-    run = tmp_path / "R" / "pcn"  # the run folder under the runs root R
+    # A network of the plan's kind that is never exported (the plan's own will all be).
+    plan = load_plan()
+    plan = replace(plan, networks=(replace(plan.network("pcn"), name="probe"),))
+    steps = {s.name: s for s in leaderboard_steps(plan, OBJECTS, Path("D"), Path("R"))}
+    assert progress(steps["train-probe"]) == "not done"
+    assert progress(steps["accuracy-probe"]) == "not done"
+    run = tmp_path / "R" / "probe"  # the run folder under the runs root R
     run.mkdir(parents=True)
     (run / "log.csv").write_text("epoch,loss\n0,1\n1,1\n2,1\n")
-    assert progress(steps["train-pcn"]) == "stopped, 3 of 8 epochs"
+    assert progress(steps["train-probe"]) == "stopped, 3 of 8 epochs"
     with folder_lock(run, TRAIN_LOCK):
-        assert progress(steps["train-pcn"]) == "running, 3 of 8 epochs"
-    folder = tmp_path / load_plan().benchmark.out / "ten-seed0"
+        assert progress(steps["train-probe"]) == "running, 3 of 8 epochs"
+    folder = tmp_path / plan.benchmark.out / "ten-seed0"
     folder.mkdir(parents=True)
     (folder / "trials.csv").write_text("header\nrow\nrow\n")
     assert progress(steps["run-ten-seed0"]) == "stopped, 2 trials"
