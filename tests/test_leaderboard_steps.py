@@ -159,3 +159,17 @@ def test_status_says_how_far_a_step_is(tmp_path: Path, monkeypatch: pytest.Monke
     folder.mkdir(parents=True)
     (folder / "trials.csv").write_text("header\nrow\nrow\n")
     assert progress(steps["run-ten-seed0"]) == "stopped, 2 trials"
+
+
+def test_run_refuses_no_jobs_and_another_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from benchmark.cli.flags import UsageError
+
+    args = build_parser().parse_args(["leaderboard", "run", "--jobs", "0"])
+    with pytest.raises(UsageError, match="--jobs 0: give 1 or more"):
+        args.func(args)
+    monkeypatch.chdir(tmp_path)
+    args = build_parser().parse_args(["leaderboard", "run"])
+    with pytest.raises(UsageError, match="run it from the checkout"):
+        args.func(args)
