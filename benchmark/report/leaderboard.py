@@ -230,7 +230,7 @@ def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
                 "" if method == BASELINE else _gain(row, "ycb"),
             ]
         )
-    per_group = [ACCURACY_METRICS[m] for m in ACCURACY_METRICS]
+    per_group = list(ACCURACY_METRICS.values())
     accuracy_header = [
         "method",
         *(f"ten {m}" for m in per_group),

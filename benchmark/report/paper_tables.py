@@ -54,14 +54,16 @@ class Trained:
     folders: tuple[str, ...]
 
 
-def mean_cd(path: Path, column: str = "cd_l2_x1000") -> float:
-    """The mean over objects of each object's mean `column` in one rows file (NaN if none)."""
-    if not path.is_file():
-        return float("nan")
-    rows = pd.read_csv(path, comment="#")
-    if column not in rows:
-        return float("nan")
-    return float(rows.groupby("object_id")[column].mean().mean())
+def mean_cd(path: Path) -> dict[str, float]:
+    """Per column of FRAMES, the mean over objects of each object's mean in one rows file (NaN
+    where the file or the column is missing)."""
+    rows = pd.read_csv(path, comment="#") if path.is_file() else pd.DataFrame()
+    return {
+        column: float(rows.groupby("object_id")[column].mean().mean())
+        if column in rows
+        else float("nan")
+        for column in FRAMES
+    }
 
 
 def cd_table(networks: Sequence[Trained], root: Path) -> pd.DataFrame:
@@ -71,9 +73,9 @@ def cd_table(networks: Sequence[Trained], root: Path) -> pd.DataFrame:
     for net in networks:
         row: dict[str, object] = {"paper": PAPER.get(net.name, float("nan"))}
         for split, label in SPLITS.items():
+            means = [mean_cd(root / f / "rows" / f"{split}__network.csv") for f in net.folders]
             for column, frame in FRAMES.items():
-                paths = [root / f / "rows" / f"{split}__network.csv" for f in net.folders]
-                done = [v for v in (mean_cd(p, column) for p in paths) if np.isfinite(v)]
+                done = [m[column] for m in means if np.isfinite(m[column])]
                 key = label + frame
                 row[f"{key} seeds"] = len(done)
                 row[f"{key} mean"] = float(np.mean(done)) if done else float("nan")
