@@ -132,7 +132,7 @@ def antipodal_labels(
     Use a COMPLETE object cloud with outward normals (e.g. sampled from the mesh), as GPD does.
     """
     stats = contact_stats(points_world, normals_world, cands, hand, settings)
-    return _both_viable(stats.viable_left, stats.viable_right, settings)
+    return np.asarray(_both_viable(stats.viable_left, stats.viable_right, settings))
 
 
 def antipodal_scores(

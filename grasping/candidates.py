@@ -338,6 +338,7 @@ def _with_wide_hands(
     """The search's (slot, base_u, offset, width, tallies) plus the hands of a second search at
     settings.wide_clearance_m that are wider than the first search's clearance allows, merged
     in slot order (a slot may then hold two hands); the tallies add the wide hands as feasible."""
+    assert settings.wide_clearance_m is not None  # called only for a search with wide hands
     wide = replace(settings, finger_clearance_m=settings.wide_clearance_m, wide_clearance_m=None)
     geo = _SearchGeometry.build(hand, wide)
     w_slot, w_base_u, w_offset, w_width, _ = _search(cloud, centres, slots, hand, wide, geo)

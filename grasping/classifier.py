@@ -11,7 +11,7 @@ import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 import torch
@@ -133,15 +133,17 @@ class LeNetScorer:
         self.dtype = resolve_cnn_dtype(dtype)
         self.in_channels, self.image_size = net.in_channels, net.image_size
         self._rows_delta = space_to_depth_rows(net.image_size) - np.arange(net.image_size**2)
-        conv1, conv2 = net.features[0], net.features[2]
-        fc1, fc2 = net.head[1], net.head[3]
+        conv1, conv2 = cast(nn.Conv2d, net.features[0]), cast(nn.Conv2d, net.features[2])
+        fc1, fc2 = cast(nn.Linear, net.head[1]), cast(nn.Linear, net.head[3])
+        # LeNet's convolutions have biases (nn.Conv2d's default).
+        b1, b2 = cast(torch.Tensor, conv1.bias), cast(torch.Tensor, conv2.bias)
         cl = torch.channels_last
         with torch.no_grad():
             w1 = _space_to_depth_weight(conv1.weight.detach())
             self._w1 = w1.to(self.dtype).contiguous(memory_format=cl)
-            self._b1 = conv1.bias.repeat(4).to(self.dtype)
+            self._b1 = b1.repeat(4).to(self.dtype)
             self._w2 = conv2.weight.to(self.dtype).contiguous(memory_format=cl)
-            self._b2 = conv2.bias.to(self.dtype)
+            self._b2 = b2.to(self.dtype)
             side = int(round((fc1.in_features // conv2.out_channels) ** 0.5))
             # FC1 columns from (channel, row, col) to the NHWC features' (row, col, channel) order.
             nhwc = fc1.weight.view(fc1.out_features, conv2.out_channels, side, side)
@@ -271,8 +273,9 @@ def train_lenet(
         raise ValueError(f"grasp images must be square, got {images.shape[2:]}")
     torch.manual_seed(settings.seed)
     net = LeNet(images.shape[1], images.shape[2], settings.widths)
-    # channels_last: faster oneDNN convolutions on CPU (~30% per step), same maths.
-    net = net.to(memory_format=torch.channels_last)
+    # channels_last: faster oneDNN convolutions on CPU (~30% per step), same maths (the stub of
+    # Module.to lacks memory_format).
+    net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     opt = torch.optim.Adam(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     loss_fn = nn.CrossEntropyLoss()
     scale = 1.0 / 255.0 if images.dtype == np.uint8 else 1.0

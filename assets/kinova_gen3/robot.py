@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from assets.errors import UserError
 
@@ -182,7 +183,7 @@ def arm_actuator_ids(model: mujoco.MjModel) -> np.ndarray:
 
 
 def set_arm_configuration(
-    model: mujoco.MjModel, data: mujoco.MjData, qpos_arm: np.ndarray, gripper_ctrl: float
+    model: mujoco.MjModel, data: mujoco.MjData, qpos_arm: ArrayLike, gripper_ctrl: float
 ) -> None:
     """Put the arm at `qpos_arm` (rad) at rest, with the servos holding it there."""
     q = np.asarray(qpos_arm, dtype=float)

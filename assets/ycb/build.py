@@ -45,6 +45,7 @@ from assets.ycb.catalog import ObjectSpec
 from assets.ycb.decomposition import decompose_or_hull
 from assets.ycb.mesh import (
     clean_mesh,
+    concatenate_meshes,
     hull_offsets,
     load_mesh_file,
     sample_surface,
@@ -241,7 +242,7 @@ def _combine(
     total = sum(m for m, _, _ in parts)
     com = sum(m * c for m, c, _ in parts) / total
     inertia = sum(i + _parallel_axis(m, c - com) for m, c, i in parts)
-    return com, inertia
+    return np.asarray(com), np.asarray(inertia)
 
 
 def _distances(a: trimesh.Trimesh, b: trimesh.Trimesh, rng: np.random.Generator) -> np.ndarray:
@@ -258,7 +259,7 @@ def _outer_distances(
     coplanar), and points inside the mesh's material (winding number > 0.5: faces in a gap between
     hulls, under the visual surface, which no finger can reach)."""
     points, face = sample_surface_faces(
-        trimesh.util.concatenate(list(hulls)), 2 * _FIDELITY_QUERY_POINTS, rng
+        concatenate_meshes(list(hulls)), 2 * _FIDELITY_QUERY_POINTS, rng
     )
     owner = np.repeat(np.arange(len(hulls)), [len(h.faces) for h in hulls])[face]
     buried = np.zeros(len(points), dtype=bool)
@@ -299,7 +300,7 @@ def _fidelity(mesh: trimesh.Trimesh, hulls: Sequence[trimesh.Trimesh]) -> dict[s
     """How well the hulls match the mesh: volume ratio, surface distances (mm) and how much of
     the free space between the object's parts they fill."""
     rng = np.random.default_rng(_FIDELITY_SEED)
-    union = trimesh.util.concatenate(list(hulls))
+    union = concatenate_meshes(list(hulls))
     mesh_to_hull = _distances(mesh, union, rng)
     hull_to_mesh = _outer_distances(hulls, mesh, rng)
     hull_volume = float(sum(h.volume for h in hulls))
@@ -394,7 +395,7 @@ def _build_into(spec: ObjectSpec, params: BuildParams, out: Path) -> dict[str, A
     hull_groups = [d[0] if d else [p.mesh] for p, d in zip(parts, decomposed, strict=True)]
     t_coacd = time.perf_counter() - t0
 
-    visual = trimesh.util.concatenate([p.mesh for p in parts])
+    visual = concatenate_meshes([p.mesh for p in parts])
     visual.export(out / "visual.obj")
     hull_files: list[str] = []
     hull_masses: list[float] = []

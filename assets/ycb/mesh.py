@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import numba
 import numpy as np
@@ -17,6 +18,11 @@ class MeshFileError(UserError, ValueError):
     """A mesh file without triangles: empty, truncated or not a mesh."""
 
 
+def concatenate_meshes(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
+    """The meshes as one (trimesh.util.concatenate, typed: its stub says Geometry)."""
+    return cast(trimesh.Trimesh, trimesh.util.concatenate(meshes))
+
+
 def load_mesh_file(path: Path) -> trimesh.Trimesh:
     """A mesh file as one Trimesh with vertices merged by position (UV seams ignored), in meters.
 
@@ -29,7 +35,8 @@ def load_mesh_file(path: Path) -> trimesh.Trimesh:
         raise MeshFileError(f"{path}: not a readable mesh ({exc}): {_REFETCH}") from None
     if len(getattr(loaded, "faces", ())) == 0:
         raise MeshFileError(f"{path} has no triangles (empty or truncated): {_REFETCH}")
-    mesh = trimesh.Trimesh(loaded.vertices, loaded.faces, process=False)
+    source = cast(trimesh.Trimesh, loaded)  # force="mesh": a Trimesh once it has faces
+    mesh = trimesh.Trimesh(source.vertices, source.faces, process=False)
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
     return mesh
 

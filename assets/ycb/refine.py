@@ -143,8 +143,9 @@ def _refine_one(
         covered[covered[:, axis] <= middle + params.overlap_m],
         covered[covered[:, axis] >= middle - params.overlap_m],
     ]
-    parts = [_hull_of(h, params.max_vertices) for h in halves]
-    if any(p is None for p in parts):
+    hulls = [_hull_of(h, params.max_vertices) for h in halves]
+    parts = [p for p in hulls if p is not None]
+    if len(parts) < len(hulls):
         out.append(hull)
         return
     for part in parts:

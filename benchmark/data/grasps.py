@@ -230,7 +230,8 @@ def _write_shard(path: Path, views: list[tuple[int, int, LabelledView]]) -> None
     arrays = {n: np.concatenate([getattr(v, n) for _, _, v in views]) for n in names}
     pose = np.concatenate([np.full(len(v.labels), p) for p, _, v in views])
     cloud = np.concatenate([np.full(len(v.labels), c) for _, c, v in views])
-    np.savez_compressed(path, pose_index=pose, cloud_index=cloud, **arrays)
+    arrays = {"pose_index": pose, "cloud_index": cloud, **arrays}
+    np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # the stub's allow_pickle: bool
 
 
 def generate(
@@ -346,7 +347,8 @@ def load_split(data_dir: Path, split: str) -> GraspDataset:
             f"{manifest_path} not found: generate the split first (bench classifier generate)"
         )
     manifest = json.loads(manifest_path.read_text())
-    ids, images, labels, obj, pose, cloud = [], [], [], [], [], []
+    ids: list[str] = []
+    images, labels, obj, pose, cloud = [], [], [], [], []
     for object_id, entry in manifest["objects"].items():
         if entry["shard"] is None:
             continue

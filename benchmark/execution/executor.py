@@ -452,10 +452,9 @@ class GraspExecutor:
         snap("start")
 
         t0 = time.perf_counter()
-        dwell = {"done": self._arm_still, "done_s": cfg.still_s}
         to_pre = np.array([data.ctrl[self._arm_act], plan.q_pregrasp])
         self._run(to_pre, self._segment_time(to_pre, 0.0, 0.0), warnings0, tick)
-        self._run(None, cfg.dwell_s, warnings0, tick, **dwell)
+        self._run(None, cfg.dwell_s, warnings0, tick, done=self._arm_still, done_s=cfg.still_s)
         snap("pre-grasp")
         self._run(
             plan.approach_q,
@@ -463,7 +462,7 @@ class GraspExecutor:
             warnings0,
             tick,
         )
-        self._run(None, cfg.dwell_s, warnings0, tick, **dwell)
+        self._run(None, cfg.dwell_s, warnings0, tick, done=self._arm_still, done_s=cfg.still_s)
         snap("grasp")
         timings["approach"] = time.perf_counter() - t0
         result.displacement_before_close_m = float(np.linalg.norm(self._object_com() - com0))
@@ -476,20 +475,23 @@ class GraspExecutor:
         closed_left, closed_right = self.pad_contacts(cfg.pinch_angle_deg)
 
         t0 = time.perf_counter()
-        release = {"done": self._released if cfg.release_s else None, "done_s": cfg.release_s}
+        released_check = self._released if cfg.release_s else None
         released = self._run(
             plan.lift_q,
             self._segment_time(plan.lift_q, ik_cfg.lift_height_m, cfg.lift_speed_m_s),
             warnings0,
             tick,
-            **release,
+            done=released_check,
+            done_s=cfg.release_s,
         )
         snap("lifted")
         timings["lift"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         if not released:
-            released = self._run(None, cfg.hold_s, warnings0, tick, **release)
+            released = self._run(
+                None, cfg.hold_s, warnings0, tick, done=released_check, done_s=cfg.release_s
+            )
         snap("held")
         timings["hold"] = time.perf_counter() - t0
         result.released_at_s = float(data.time) if released else None

@@ -217,6 +217,14 @@ class _TableLimit(mink.CollisionAvoidanceLimit):
         return survivors[np.einsum("ij,ij->i", outside, outside) <= self._reach[survivors] ** 2]
 
 
+def _rows(constraint: mink.Constraint) -> tuple[np.ndarray, np.ndarray]:
+    """A limit's (G, h); mink returns None for both only for a limit with no rows, which none of
+    this IK's limits is."""
+    if constraint.G is None or constraint.h is None:
+        raise ValueError("an IK limit has no rows")
+    return constraint.G, constraint.h
+
+
 class _DiffIkStep:
     """One step of `mink.solve_ik(configuration, [frame, posture], 1.0, "daqp", damping,
     limits=[joint, velocity(, table)], constraints=[freeze])`, bit for bit.
@@ -244,11 +252,12 @@ class _DiffIkStep:
         self._posture_jacobian = posture.compute_jacobian(configuration)
         # The joint-limit rows are [I; -I] on the limited dofs (hinges and slides only; a ball
         # joint's row would move with q); only their bounds depend on q.
-        self._joint_G = joint_limit.compute_qp_inequalities(configuration, 1.0).G
+        self._joint_G, _ = _rows(joint_limit.compute_qp_inequalities(configuration, 1.0))
         if self._joint_G.shape[0] != 2 * len(joint_limit.indices):
             raise ValueError("the IK model has a limited ball joint: the arm has hinges only")
-        velocity = velocity_limit.compute_qp_inequalities(configuration, 1.0)
-        self._velocity_G, self._velocity_h = velocity.G, velocity.h
+        self._velocity_G, self._velocity_h = _rows(
+            velocity_limit.compute_qp_inequalities(configuration, 1.0)
+        )
         self._freeze_A = freeze.compute_jacobian(configuration)
         self._freeze_b = -freeze.gain * freeze.compute_error(configuration)
         self._dq = np.empty((2, configuration.model.nv))
@@ -287,9 +296,9 @@ class _DiffIkStep:
         G_rows = [self._joint_G, self._velocity_G]
         h_rows = [self._joint_h(), self._velocity_h]
         if table is not None:
-            near = table.compute_qp_inequalities(conf, 1.0)
-            G_rows.append(near.G)
-            h_rows.append(near.h)
+            near_G, near_h = _rows(table.compute_qp_inequalities(conf, 1.0))
+            G_rows.append(near_G)
+            h_rows.append(near_h)
         G_rows.append(self._freeze_A)
         h_rows.append(self._freeze_b)
         n_ineq = sum(len(h) for h in h_rows[:-1])

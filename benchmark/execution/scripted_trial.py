@@ -26,7 +26,7 @@ from benchmark.execution.executor import (
 from benchmark.execution.names import SCRIPTED_GRASP_NAMES
 from benchmark.execution.scripted_grasps import SCRIPTED_GRASP_POINTS, scripted_grasps
 from benchmark.results.files import PNG_COMPRESS_LEVEL, write_json
-from benchmark.sim.ground_truth import object_surface_points, surface_geoms
+from benchmark.sim.ground_truth import Surface, object_surface_points, surface_geoms
 from benchmark.sim.scene import Scene, SceneConfig, object_pose
 from benchmark.sim.seeding import Stage, trial_rng
 from grasping.grasp import Grasp
@@ -60,7 +60,7 @@ def plan_scripted_grasps(scene: Scene, object_id: str, pose_index: int, seed: in
     planned on its visual mesh where it has one (SCRIPTED_GRASP_POINTS says why), else on its
     collision geoms, sampled from the trial's own detection stream (benchmark.sim.seeding)."""
     rng = trial_rng(seed, object_id, pose_index, Stage.DETECTION)
-    surface = "visual" if surface_geoms(scene, "visual") else "hulls"
+    surface: Surface = "visual" if surface_geoms(scene, "visual") else "hulls"
     points, normals = object_surface_points(scene, SCRIPTED_GRASP_POINTS, rng, surface)
     return scripted_grasps(points, normals, scene.config.table_top_z)
 

@@ -337,6 +337,12 @@ def _builtin(detector: DetectorConfig | None = None) -> dict[str, Method]:
     """The registry, with the shared detector under `detector` (None: detector_config()); its
     keys are benchmark.methods.names.BUILTIN_METHODS, in that order (checked)."""
     default_detector, aware_detector = _detectors(detector)
+
+    def oracle(name: str) -> Method:
+        method = oracle_method(name, detector)
+        assert method is not None  # an oracle's name
+        return method
+
     registry = {
         "gpd": Method("gpd", default_detector, None, "GPD on the partial cloud"),
         "gpd+completion": Method(
@@ -353,9 +359,9 @@ def _builtin(detector: DetectorConfig | None = None) -> dict[str, Method]:
             "GPD on the network's merged cloud, told which points the camera saw",
             {str(COMPLETION_CHECKPOINT): COMPLETION_COMMAND},
         ),
-        "gpd+oracle": oracle_method("gpd+oracle", detector),
-        "gpd+oracle-hulls": oracle_method("gpd+oracle-hulls", detector),
-        "gpd+oracle+aware": oracle_method("gpd+oracle+aware", detector),
+        "gpd+oracle": oracle("gpd+oracle"),
+        "gpd+oracle-hulls": oracle("gpd+oracle-hulls"),
+        "gpd+oracle+aware": oracle("gpd+oracle+aware"),
         "gpd+mirror": Method(
             "gpd+mirror", default_detector, mirror_completer, "GPD on the mirror completion"
         ),

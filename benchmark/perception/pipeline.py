@@ -47,6 +47,6 @@ def perceive(
     t1 = time.perf_counter()
     segmentation = segment_object(cloud, config, rng)
     t2 = time.perf_counter()
-    pred_mask = mask_from_indices(segmentation.object_cloud.pixel_index, observation.depth_m.shape)
+    pred_mask = mask_from_indices(segmentation.object_cloud.pixels(), observation.depth_m.shape)
     iou = mask_iou(pred_mask, observation.gt_object_mask)
     return Perception(cloud, segmentation, iou, {"cloud": t1 - t0, "segmentation": t2 - t1})

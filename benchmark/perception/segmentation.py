@@ -265,7 +265,7 @@ def segment_object(
     hole_idx = _silhouette_hole_points(cloud, object_idx, crop_idx[low])
     counts["n_hole_points"] = len(hole_idx)
     object_idx = np.sort(np.concatenate([object_idx, hole_idx]))
-    return SegmentationResult(cloud.subset(object_idx), plane, **counts)
+    return SegmentationResult(cloud.subset(object_idx), plane, **counts, reason="")
 
 
 def _silhouette_hole_points(

@@ -112,6 +112,12 @@ class PointCloud:
     def __len__(self) -> int:
         return len(self.points_world)
 
+    def pixels(self) -> np.ndarray:
+        """`pixel_index`, which a cloud back-projected from a depth image always has."""
+        if self.pixel_index is None:
+            raise ValueError("this cloud has no pixel indices: it was not made from a depth image")
+        return self.pixel_index
+
     def subset(self, keep: np.ndarray) -> PointCloud:
         """The points selected by a boolean mask or an index array, with their pixel indices."""
         pix = None if self.pixel_index is None else self.pixel_index[keep]

@@ -264,7 +264,6 @@ def _summary(
     timings: dict[str, float],
     notes: list[str],
 ) -> dict[str, Any]:
-    gpd = isinstance(detector, GPDDetector)
     return {
         **identity,
         "method": method.name,
@@ -281,7 +280,7 @@ def _summary(
             **found.detector_timings_s,
             "detection_total": found.t_detection_s,
         },
-        "config": detector.cfg.to_dict() if gpd else None,
+        "config": detector.cfg.to_dict() if isinstance(detector, GPDDetector) else None,
         "hand": _hand(detector).to_dict(),
         "warnings": notes,
     }

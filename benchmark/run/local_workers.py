@@ -125,8 +125,9 @@ def run_in_workers(
             for _ in range(book.to_start(pool, size)):
                 start()
             by_conn = {w.conn: w for w in pool}
-            for conn in wait(list(by_conn), timeout=poll_s):
-                worker = by_conn[conn]
+            for ready_conn in wait(list(by_conn), timeout=poll_s):
+                worker = by_conn[ready_conn]
+                conn = worker.conn
                 try:
                     kind, payload = conn.recv()
                 except (EOFError, OSError):

@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import collections
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 from assets.errors import UserError
 from benchmark.results.trials import TrialRow
@@ -83,6 +84,11 @@ class Assignment:
     stage: str = ""
 
 
+# A backend's own worker record (an Assignment with its process or actor), so that `overdue`
+# hands back the backend's type.
+AssignmentT = TypeVar("AssignmentT", bound=Assignment)
+
+
 def poll_interval_s(limit_s: float) -> float:
     """How often a backend looks for overdue trials (s): a tenth of the limit, at most 1 s (rows
     wake it at once)."""
@@ -107,10 +113,10 @@ class Scheduler:
         self.deaths = 0
         self._startup_failures = 0
 
-    def unfinished(self, workers: list[Assignment]) -> bool:
+    def unfinished(self, workers: Sequence[Assignment]) -> bool:
         return bool(self.todo) or any(w.job is not None for w in workers)
 
-    def to_start(self, workers: list[Assignment], size: int) -> int:
+    def to_start(self, workers: Sequence[Assignment], size: int) -> int:
         """How many workers to start now: up to `size`, not more than queued jobs need."""
         starting = sum(not w.ready for w in workers)
         return max(0, min(size - len(workers), len(self.todo) - starting))
@@ -133,7 +139,7 @@ class Scheduler:
         worker.trial_started, worker.stage = time.monotonic(), ""
         self.emit(row)
 
-    def overdue(self, workers: list[Assignment], limit_s: float) -> list[Assignment]:
+    def overdue(self, workers: Sequence[AssignmentT], limit_s: float) -> list[AssignmentT]:
         """The workers whose running trial has taken longer than limit_s (0: no limit)."""
         if not limit_s:
             return []

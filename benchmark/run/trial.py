@@ -220,7 +220,9 @@ class TrialRunner:
             "t_detection_s": found.t_detection_s,
             "t_execution_s": t3 - t2,
         }
-        t_total = base.t_settle_s + base.t_perception_s + sum(timings.values())
+        t_total = (
+            snap.timings_s["settle"] + snap.timings_s["perception_total"] + sum(timings.values())
+        )
         message = result.detail if not result.success else ""
         if not grasps and found.no_grasp_reason:
             message = f"no grasp detected: {found.no_grasp_reason}"

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 import trimesh
 
-from assets.ycb.mesh import sample_surface_faces
+from assets.ycb.mesh import concatenate_meshes, sample_surface_faces
 from benchmark.sim.scene import Scene
 
 Surface = Literal["visual", "hulls"]
@@ -69,7 +69,7 @@ def object_surface_mesh(scene: Scene, surface: Surface) -> trimesh.Trimesh:
         meshes.append(mesh.apply_transform(T))
     if not meshes:
         raise ValueError(f"the object has no {surface} geoms")
-    return trimesh.util.concatenate(meshes)
+    return concatenate_meshes(meshes)
 
 
 def object_surface_points(

@@ -21,13 +21,13 @@ def save_perception_figure(path: Path, observation: Observation, perception: Per
     """RGB (if rendered), depth, the segmented pixels, and the segmented cloud in 3-D (world)."""
     valid = observation.depth_m > 0
     depth = np.where(valid, observation.depth_m, np.nan)
-    pred = mask_from_indices(perception.object_cloud.pixel_index, depth.shape)
+    pred = mask_from_indices(perception.object_cloud.pixels(), depth.shape)
     has_rgb = observation.rgb is not None
     panels = 4 if has_rgb else 3
     fig = plt.figure(figsize=(4.6 * panels, 3.4), constrained_layout=True)
     images = [fig.add_subplot(1, panels, i + 1) for i in range(panels - 1)]
     ax = iter(images)
-    if has_rgb:
+    if observation.rgb is not None:
         a = next(ax)
         a.imshow(observation.rgb)
         a.set_title("wrist camera (colour, for reference)", fontsize=9)
