@@ -1,8 +1,9 @@
 """Docs that cannot go stale: every relative link and image of the Markdown files resolves, every
 `bench` command in README.md and docs/ parses with the real argument parser (parsed, not run),
 docs/cli.md is what its generator prints, the success criterion the docs quote is the code's, the
-result rows of README.md and docs/results.md are the committed pooled tables', and no committed
-file holds a path of the machine that made it."""
+result rows of README.md and docs/results.md are the committed pooled tables', their leaderboard
+blocks the committed leaderboard.csv's, and no committed file holds a path of the machine that
+made it."""
 
 from __future__ import annotations
 
@@ -221,6 +222,31 @@ def test_the_readme_all_ycb_rows_are_the_pooled_groups() -> None:
         mine = groups[groups["group"] == group].set_index("method")
         committed = [round(100 * mine.loc[m, "rate"]) for m in methods]
         assert _percents(cells) == committed, f"README.md: the all-YCB row of {group} is stale"
+
+
+@pytest.mark.parametrize(
+    ("page", "block", "render"),
+    [
+        ("docs/results.md", "bench leaderboard table", "tables"),
+        ("README.md", "bench leaderboard table: summary", "summary"),
+    ],
+)
+def test_the_leaderboard_blocks_are_the_committed_table(page: str, block: str, render: str) -> None:
+    from benchmark.report.doc_blocks import read_block
+    from benchmark.report.leaderboard import (
+        leaderboard_summary,
+        leaderboard_tables,
+        read_leaderboard,
+    )
+
+    results = REPO / "results/leaderboard"
+    text = read_block((REPO / page).read_text(), block, page)
+    if text is None and not list(results.glob("ycb-seed*/trials.csv")):
+        pytest.skip(f"{page} shows the leaderboard once its all-YCB runs are committed")
+    assert text is not None, f"{page} has no {block!r} block"
+    table = read_leaderboard(results / "leaderboard.csv")
+    fresh = leaderboard_summary(table) if render == "summary" else leaderboard_tables(table, "###")
+    assert text == fresh + "\n", f"{page}: the leaderboard is stale (bench leaderboard table)"
 
 
 def test_no_committed_file_names_a_folder_of_this_machine() -> None:

@@ -14,7 +14,9 @@ from benchmark.report.leaderboard import (
     Entry,
     leaderboard,
     leaderboard_markdown,
+    leaderboard_summary,
     rank_inversions,
+    read_leaderboard,
     spearman_interval,
 )
 from benchmark.results.trials import COLUMNS, TrialRow
@@ -95,10 +97,33 @@ def test_table_rates_gains_accuracy_groups_and_rank_check(tmp_path: Path) -> Non
     # ten: CD, p50, p90, coverage; other: the same; held-out objects: none for this entry.
     assert "| `gpd+good` | 1.00 | 1.00 | 3.00 | 0.500 | 1.00 | 1.00 | 9.00 | 0.500 |  |  |" in text
     assert "+30.0 [" in text and "needs 4 or more learned completers" in text
+    # The README's table: the ten's held-out p90 beside success; the same from the CSV.
+    summary = leaderboard_summary(table)
+    assert summary.startswith("| method | ten held-out views p90 mm | ten success % [95%] |")
+    assert "| `gpd+good` | 3.00 | 80.0 [" in summary and "| `gpd+bad` |  | 40.0 [" in summary
+    table.to_csv(tmp_path / "leaderboard.csv")
+    again = read_leaderboard(tmp_path / "leaderboard.csv")
+    assert leaderboard_summary(again) == summary
+    assert leaderboard_markdown(again, "bench leaderboard table") == text
     # A worse completer (3x the p90) ranked above the better one by more than its interval.
     flipped = table.copy()
     flipped.loc["gpd+bad", ["ycb rate", "ycb low"]] = [0.99, 0.95]
     assert rank_inversions(flipped) == [("gpd+bad", "gpd+good")]
+
+
+def test_doc_blocks_rewrite_only_their_body(tmp_path: Path) -> None:
+    from benchmark.report.doc_blocks import DocBlockError, read_block, write_block
+
+    page = tmp_path / "page.md"
+    page.write_text("# Page\n\n<!-- begin: t -->\nold\n<!-- end: t -->\n\nafter\n")
+    assert write_block(page, "t", "| a |\n|---|")
+    text = page.read_text()
+    assert text == "# Page\n\n<!-- begin: t -->\n| a |\n|---|\n<!-- end: t -->\n\nafter\n"
+    assert read_block(text, "t") == "| a |\n|---|\n" and read_block(text, "other") is None
+    assert not write_block(page, "other", "x") and page.read_text() == text
+    page.write_text("<!-- end: t -->\n<!-- begin: t -->\n")
+    with pytest.raises(DocBlockError, match="needs one"):
+        write_block(page, "t", "x")
 
 
 def test_spearman_interval() -> None:

@@ -46,7 +46,8 @@ def add_leaderboard(sub: Subparsers) -> None:
     run.set_defaults(func=_cmd_run)
     table = steps.add_parser(
         "table",
-        help="results/leaderboard/leaderboard.md, .csv and paper_tables.md from the committed runs",
+        help="results/leaderboard/leaderboard.md, .csv and paper_tables.md from the committed "
+        "runs, and the leaderboard's blocks in README.md and docs/results.md",
     )
     add_data_flags(table)
     table.set_defaults(func=_cmd_table)
@@ -54,7 +55,17 @@ def add_leaderboard(sub: Subparsers) -> None:
 
 def _cmd_table(args: argparse.Namespace) -> int:
     from assets.ycb.catalog import load_catalog
-    from benchmark.report.leaderboard import Entry, write_leaderboard
+    from benchmark.report.doc_blocks import write_block
+    from benchmark.report.leaderboard import (
+        LEADERBOARD_CSV,
+        SUMMARY_BLOCK,
+        TABLES_BLOCK,
+        Entry,
+        leaderboard_summary,
+        leaderboard_tables,
+        read_leaderboard,
+        write_leaderboard,
+    )
     from benchmark.report.paper_tables import Trained, write_paper_tables
     from benchmark.run.leaderboard import ACCURACY_OUT, REFERENCE_ACCURACY
     from completion.leaderboard import load_plan
@@ -80,6 +91,13 @@ def _cmd_table(args: argparse.Namespace) -> int:
         for seed in n.seeds
     }
     print(write_paper_tables(trained, ACCURACY_OUT, out, command, logs))
+    table = read_leaderboard(out / LEADERBOARD_CSV)
+    for page, name, body in (
+        ("README.md", SUMMARY_BLOCK, leaderboard_summary(table)),
+        ("docs/results.md", TABLES_BLOCK, leaderboard_tables(table, heading="###")),
+    ):
+        if write_block(CHECKOUT / page, name, body):
+            print(f"{page}: its {name!r} block")
     return 0
 
 

@@ -32,6 +32,9 @@ from benchmark.results.trials import read_trials
 
 LEADERBOARD_MD = "leaderboard.md"
 LEADERBOARD_CSV = "leaderboard.csv"
+# The generated blocks (benchmark.report.doc_blocks) of README.md (leaderboard_summary) and of
+# docs/results.md (leaderboard_tables at level ###).
+SUMMARY_BLOCK, TABLES_BLOCK = "bench leaderboard table: summary", "bench leaderboard table"
 ACCURACY_METRICS = {
     "cd_l2_x1000": "L2 CD x1000",
     "completion_p50_mm": "p50 mm",
@@ -213,34 +216,45 @@ def ranked(table: pd.DataFrame) -> pd.DataFrame:
     return table.sort_values(keys, ascending=False, na_position="last", kind="stable")
 
 
-def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
-    """The leaderboard as markdown: accuracy on the held-out views, then success and gain on the
-    same rows, best first (all-YCB success, then success on the ten; the plan's order where
-    neither is measured); Spearman and the rank check beneath."""
-    accuracy, success = [], []
-    for method, row in ranked(table).iterrows():
-        accuracy.append([f"`{method}`", *_accuracy_cells(row)])
-        success.append(
-            [
-                f"`{method}`",
-                _rate(row, "ten"),
-                "" if method == BASELINE else _gain(row, "ten"),
-                _num(row.get("ycb p90", math.nan), 2),
-                _rate(row, "ycb"),
-                "" if method == BASELINE else _gain(row, "ycb"),
-            ]
-        )
+def _accuracy_table(table: pd.DataFrame) -> str:
     per_group = list(ACCURACY_METRICS.values())
-    accuracy_header = [
+    header = [
         "method",
         *(f"ten {m}" for m in per_group),
         *(f"other {m}" for m in per_group),
         "held-out objects L2 CD x1000", "held-out objects p90 mm",
     ]  # fmt: skip
-    success_header = [
+    rows = [[f"`{method}`", *_accuracy_cells(row)] for method, row in ranked(table).iterrows()]
+    return markdown_table(pd.DataFrame(rows, columns=header), index=False)
+
+
+def _success_table(table: pd.DataFrame, with_accuracy: bool = False) -> str:
+    """Success and gain on the ten and on all YCB; `with_accuracy`: the ten's held-out p90 first
+    (the README's one table)."""
+    header = [
         "method", "ten success % [95%]", "ten gain over gpd [95%]", "all-YCB trials p90 mm",
         "all-YCB success % [95%]", "all-YCB gain over gpd [95%]",
     ]  # fmt: skip
+    if with_accuracy:
+        header.insert(1, "ten held-out views p90 mm")
+    rows = []
+    for method, row in ranked(table).iterrows():
+        cells = [
+            f"`{method}`",
+            _rate(row, "ten"),
+            "" if method == BASELINE else _gain(row, "ten"),
+            _num(row.get("ycb p90", math.nan), 2),
+            _rate(row, "ycb"),
+            "" if method == BASELINE else _gain(row, "ycb"),
+        ]
+        if with_accuracy:
+            cells.insert(1, _num(row.get("ten completion_p90_mm", math.nan), 2))
+        rows.append(cells)
+    return markdown_table(pd.DataFrame(rows, columns=header), index=False)
+
+
+def _checks(table: pd.DataFrame) -> str:
+    """Spearman's rho with its interval, then the 1.5x-p90 rank check, one line each."""
     learned = table[table["learned"]]
     rho, low, high, n = spearman_interval(
         learned.get("ycb p90", pd.Series(dtype=float)).tolist(),
@@ -259,25 +273,42 @@ def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
         + (", ".join(f"`{w}` above `{b}`" for w, b in inversions) or "none")
         + "."
     )
+    return f"{spearman}\n{inverted}"
+
+
+def leaderboard_tables(table: pd.DataFrame, heading: str = "##") -> str:
+    """Accuracy on the held-out views, then success and gain on the same rows, best first
+    (all-YCB success, then success on the ten; the plan's order where neither is measured);
+    Spearman and the rank check beneath. `heading`: the markdown level of the two titles."""
     return "\n".join(
         [
-            "# Completion leaderboard",
+            f"{heading} Accuracy on the held-out views (mean over objects of each object's mean)",
             "",
-            f"Command: `{command}`",
+            _accuracy_table(table),
             "",
-            "## Accuracy on the held-out views (mean over objects of each object's mean)",
+            f"{heading} Grasp success (every method on the same scenes; gain: paired, over `gpd`)",
             "",
-            markdown_table(pd.DataFrame(accuracy, columns=accuracy_header), index=False),
+            _success_table(table),
             "",
-            "## Grasp success (every method on the same scenes; gain: paired, over `gpd`)",
-            "",
-            markdown_table(pd.DataFrame(success, columns=success_header), index=False),
-            "",
-            spearman,
-            inverted,
-            "",
+            _checks(table),
         ]
     )
+
+
+def leaderboard_summary(table: pd.DataFrame) -> str:
+    """The README's table: each method's held-out p90 on the ten beside its success and gain,
+    best first, and the two checks."""
+    return f"{_success_table(table, with_accuracy=True)}\n\n{_checks(table)}"
+
+
+def leaderboard_markdown(table: pd.DataFrame, command: str) -> str:
+    """leaderboard.md: its title and command, then leaderboard_tables."""
+    return f"# Completion leaderboard\n\nCommand: `{command}`\n\n{leaderboard_tables(table)}\n"
+
+
+def read_leaderboard(path: Path) -> pd.DataFrame:
+    """A leaderboard.csv as `leaderboard` returned it."""
+    return pd.read_csv(path, index_col="method")
 
 
 def write_leaderboard(
