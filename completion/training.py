@@ -14,8 +14,10 @@ batches (m = 0.01, TF decay 0.99). Reading 0.9 as a TF decay would invert the in
 freezing early, then chasing single batches at the end). We therefore set torch momentum = the
 schedule value.
 
-Outputs in `out_dir`: checkpoint.pt (after every epoch; model, optimiser, scheduler, completed
-epochs, network and training configs, torch RNG state), log.csv (one row per epoch), loss_curve.png.
+Outputs in `out_dir`: checkpoint.pt (after every epoch and every few minutes within one; model,
+optimiser, scheduler, completed epochs and how far the current one is, network and training configs,
+torch RNG state), log.csv (one row per epoch), loss_curve.png. A run killed mid-epoch resumes at the
+batch after its last checkpoint and computes what the uninterrupted run computes.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import time
-from collections.abc import Sized
-from dataclasses import dataclass
+from collections.abc import Callable, Sized
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -113,12 +115,28 @@ def completion_loss(
     return coarse + dense, coarse, dense
 
 
+def _zero_sums() -> dict[str, float]:
+    return {"loss": 0.0, "loss_coarse": 0.0, "loss_dense": 0.0}
+
+
+@dataclass
+class EpochProgress:
+    """How far the current epoch is: its batches done, their summed losses (x batch size) and
+    samples, and the seconds they took. All zero between epochs."""
+
+    batches: int = 0
+    samples: int = 0
+    sums: dict[str, float] = field(default_factory=_zero_sums)
+    seconds: float = 0.0
+
+
 @dataclass
 class TrainState:
     model: CompletionNetwork
     optimizer: torch.optim.Optimizer
     scheduler: torch.optim.lr_scheduler.LambdaLR
     epoch: int  # completed epochs
+    progress: EpochProgress = field(default_factory=EpochProgress)
 
 
 def make_state(
@@ -148,6 +166,7 @@ def save_checkpoint(path: Path, state: TrainState, tc: TrainConfig, seed: int) -
         "optimizer": state.optimizer.state_dict(),
         "scheduler": state.scheduler.state_dict(),
         "epoch": state.epoch,
+        "progress": dataclasses.asdict(state.progress),
         "architecture": architecture_of(state.model.cfg),
         "config": state.model.cfg.to_dict(),
         "train_config": dataclasses.asdict(tc),
@@ -179,6 +198,7 @@ def _resume(
     state.optimizer.load_state_dict(ckpt["optimizer"])
     state.scheduler.load_state_dict(ckpt["scheduler"])
     state.epoch = ckpt["epoch"]
+    state.progress = EpochProgress(**ckpt.get("progress", {}))  # absent: written between epochs
     torch.set_rng_state(ckpt["torch_rng"])
     return state
 
@@ -194,19 +214,34 @@ def _sized(dataset: Dataset) -> Sized:
 
 
 def _run_epoch(
-    state: TrainState, dataset: Dataset, batch_size: int, seed: int, tc: TrainConfig
+    state: TrainState,
+    dataset: Dataset,
+    batch_size: int,
+    seed: int,
+    tc: TrainConfig,
+    save: Callable[[], None],
+    save_every_s: float,
 ) -> dict[str, float]:
-    model = state.model
+    """The rest of the current epoch (all of it, or from the batch after a mid-epoch checkpoint),
+    calling `save` every `save_every_s` seconds; its log.csv row."""
+    model, progress = state.model, state.progress
     model.train()
     set_bn_momentum(model, bn_momentum(state.epoch, tc))
     # Shuffle order from (seed, epoch) alone, so a resumed run sees the same batches.
     gen = torch.Generator().manual_seed(seed * 1_000_003 + state.epoch)
+    order = list(RandomSampler(_sized(dataset), generator=gen))
+    resumed = progress.batches > 0
     loader = DataLoader(
-        dataset, batch_size=batch_size, sampler=RandomSampler(_sized(dataset), generator=gen)
+        dataset,
+        batch_size=batch_size,
+        sampler=order[progress.batches * batch_size :],
+        # The loader draws a (here unused) worker seed from the global RNG when it starts; a
+        # resumed epoch's draws from its own, so the global RNG goes on where the checkpoint left
+        # it, as in the uninterrupted epoch.
+        generator=torch.Generator() if resumed else None,
     )
-    sums = {"loss": 0.0, "loss_coarse": 0.0, "loss_dense": 0.0}
-    n = 0
-    start = time.perf_counter()
+    start = last_save = time.perf_counter()
+    seconds_before = progress.seconds
     device = next(model.parameters()).device
     for partial, gt in loader:
         partial, gt = partial.to(device), gt.to(device)
@@ -217,20 +252,27 @@ def _run_epoch(
         loss.backward()
         state.optimizer.step()
         b = len(partial)
-        n += b
-        for key, v in zip(sums, (loss, lc, ld), strict=True):
-            sums[key] += v.item() * b
-    seconds = time.perf_counter() - start
+        progress.batches += 1
+        progress.samples += b
+        for key, v in zip(progress.sums, (loss, lc, ld), strict=True):
+            progress.sums[key] += v.item() * b
+        now = time.perf_counter()
+        progress.seconds = seconds_before + now - start
+        if now - last_save >= save_every_s:
+            save()
+            last_save = now
+    n, seconds = progress.samples, progress.seconds
     row = {
         "epoch": state.epoch,
         "lr": state.optimizer.param_groups[0]["lr"],
         "bn_momentum": bn_momentum(state.epoch, tc),
-        **{k: v / n for k, v in sums.items()},
+        **{k: v / n for k, v in progress.sums.items()},
         "seconds": seconds,
         "samples_per_s": n / seconds,
     }
     state.scheduler.step()
     state.epoch += 1
+    state.progress = EpochProgress()
     return row
 
 
@@ -303,6 +345,7 @@ def train(
     train_config: TrainConfig | None = None,
     device: str = "cpu",
     validation: Dataset | None = None,
+    save_every_s: float = 300.0,
 ) -> CompletionNetwork:
     """Train until `epochs` epochs are complete in total; returns the model (in eval mode).
 
@@ -313,6 +356,8 @@ def train(
     "cuda", "cuda:1", ...) is where the model and batches live; checkpoints load on any device (on
     a GPU, results are not bit-identical across resumes: CUDA kernels are not deterministic).
     `validation`: held-out pairs (same frame) whose loss is logged after every epoch.
+    `save_every_s`: how often (s) the checkpoint is also written within an epoch (it changes
+    nothing the run computes; a kill loses at most this much work).
     """
     tc = train_config or TrainConfig()
     n_pairs = len(_sized(dataset))
@@ -330,7 +375,15 @@ def train(
         log_path.unlink(missing_ok=True)
         state = make_state(config, tc, seed, device)
     while state.epoch < epochs:
-        row = _run_epoch(state, dataset, batch_size, seed, tc)
+        row = _run_epoch(
+            state,
+            dataset,
+            batch_size,
+            seed,
+            tc,
+            lambda: save_checkpoint(ckpt_path, state, tc, seed),
+            save_every_s,
+        )
         if validation is not None:
             row |= validation_loss(state.model, validation, batch_size, tc.loss_kind)
         save_checkpoint(ckpt_path, state, tc, seed)

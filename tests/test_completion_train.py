@@ -86,6 +86,55 @@ def test_resumed_training_equals_uninterrupted(tmp_path: Path) -> None:
         train(ds, MICRO.with_variant("A"), tmp_path / "b", epochs=3, batch_size=4, seed=3)
 
 
+class _Killed(Exception):
+    pass
+
+
+class _JitteredPairs(torch.utils.data.Dataset):
+    """Pairs jittered from torch's global RNG (as an augmenting dataset would: a resume must put
+    that RNG back too); raises _Killed on access number `kill_at` (a kill mid-epoch)."""
+
+    def __init__(self, pairs: NpzShardDataset, kill_at: int | None = None) -> None:
+        self.pairs, self.kill_at, self.calls = pairs, kill_at, 0
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        self.calls += 1
+        if self.calls == self.kill_at:
+            raise _Killed
+        partial, gt = self.pairs[index]
+        return partial + 1e-3 * torch.randn(partial.shape), gt
+
+
+def test_a_run_killed_mid_epoch_resumes_at_its_batch(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    write_shards(tmp_path / "data", _pairs(10, rng), frame="world")
+    pairs = NpzShardDataset(tmp_path / "data")
+    torch.manual_seed(0)  # the jitter's stream, before each run
+    straight = train(_JitteredPairs(pairs), MICRO, tmp_path / "a", epochs=2, batch_size=2, seed=3)
+    torch.manual_seed(0)
+    # 5 batches an epoch, a checkpoint after each (save_every_s=0): killed in epoch 1's third
+    # batch (access 15 of 20), it resumes after that epoch's second.
+    with pytest.raises(_Killed):
+        train(_JitteredPairs(pairs, 15), MICRO, tmp_path / "b", 2, 2, seed=3, save_every_s=0)
+    ckpt = load_checkpoint(tmp_path / "b" / "checkpoint.pt")
+    assert ckpt["epoch"] == 1 and ckpt["progress"]["batches"] == 2
+    torch.manual_seed(123)  # whatever the global RNG holds now: the checkpoint's is restored
+    resumed = train(_JitteredPairs(pairs), MICRO, tmp_path / "b", 2, 2, seed=3, save_every_s=0)
+    for (k, va), vb in zip(
+        straight.state_dict().items(), resumed.state_dict().values(), strict=True
+    ):
+        torch.testing.assert_close(va, vb, rtol=0, atol=0, msg=k)
+    logs = []
+    for run in ("a", "b"):
+        with (tmp_path / run / "log.csv").open() as f:
+            logs.append([(r["epoch"], r["loss"], r["loss_dense"]) for r in csv.DictReader(f)])
+    assert logs[0] == logs[1] and len(logs[0]) == 2
+    assert load_checkpoint(tmp_path / "b" / "checkpoint.pt")["progress"]["batches"] == 0
+
+
 def test_fine_tuning_starts_from_the_given_weights(tmp_path: Path) -> None:
     from completion.training import make_state
     from completion.training_job import export_checkpoint
