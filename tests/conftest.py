@@ -14,6 +14,9 @@ SHARED = REPO.parent / "shared"
 os.environ.setdefault("MENAGERIE_ROOT", str(SHARED / "menagerie"))
 os.environ.setdefault("YCB_ROOT", str(SHARED / "ycb"))
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The tests' Ray clusters run their actors at the tests' priority, not Ray's default nice 15:
+# beside other jobs (a training) those starve and the time-limit tests' trials expire.
+os.environ.setdefault("RAY_worker_niceness", "0")
 
 
 @pytest.fixture(scope="session")
